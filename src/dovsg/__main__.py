@@ -1,0 +1,3 @@
+from dovsg.cli import entry
+
+entry()

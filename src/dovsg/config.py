@@ -1,0 +1,311 @@
+"""The one typed configuration of dovsg.
+
+Every parameter of the method lives here with its default and where that default comes from:
+``paper`` (Yan et al., RA-L 2025), ``release`` (the authors' public code), or ``ours`` (a choice
+of this project, with the reason). Load from YAML or TOML, override with ``section.key=value``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any, get_args, get_origin, get_type_hints
+
+import yaml
+
+from dovsg.errors import ConfigError
+
+
+def param(default: Any, source: str, doc: str = "") -> Any:
+    """A config field with its provenance; lists/tuples are copied per instance."""
+    meta = {"source": source, "doc": doc}
+    if isinstance(default, list | dict):
+        return field(default_factory=lambda: type(default)(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass
+class ScanConfig:
+    keyframe_stride: int = param(3, "release", "use every n-th frame of a scan for perception")
+    depth_min_m: float = param(0.1, "ours", "Kinect/RealSense depth below 10 cm is noise")
+    depth_max_m: float = param(2.0, "release", "valid depth range of the D455 scans")
+
+
+@dataclass
+class VoxelConfig:
+    size_m: float = param(0.01, "paper", "voxel edge; the memory is 1 cm voxels")
+
+
+@dataclass
+class FloorConfig:
+    ransac_distance_m: float = param(0.04, "release", "plane inlier threshold")
+    ransac_n: int = param(3, "release", "points per plane hypothesis")
+    ransac_iterations: int = param(1000, "release")
+    min_support_ratio: float = param(
+        0.03, "ours", "floor may be ~6 % of a hand-held scan's points (7-Scenes redkitchen)"
+    )
+    max_angle_to_down_deg: float = param(
+        35.0, "ours", "hand-held cameras are tilted ~25 deg from gravity"
+    )
+    max_planes: int = param(8, "ours", "plane candidates extracted before choosing the floor")
+    sample_points: int = param(200000, "ours", "points subsampled from the scan for RANSAC")
+
+
+@dataclass
+class ClassesConfig:
+    parts: list[str] = param(
+        ["handle", "knob", "door", "drawer"], "formats.md", "classes that `belong` to an object"
+    )
+    containers: list[str] = param(
+        ["cabinet", "drawer", "fridge", "box", "basket", "bin", "bowl", "tray", "wardrobe"],
+        "formats.md",
+        "classes whose interior can hold objects (`inside`)",
+    )
+    floor_like: list[str] = param(["floor", "wall", "ceiling"], "ours", "never map objects")
+
+
+@dataclass
+class PerceptionConfig:
+    backend: str = param("oracle", "ours", "oracle | geometric | transformers")
+    box_threshold: float = param(0.2, "release", "Grounding DINO box threshold")
+    text_threshold: float = param(0.2, "release", "Grounding DINO text threshold")
+    nms_iou: float = param(0.5, "release", "class-agnostic NMS IoU")
+    min_mask_pixels: int = param(25, "release")
+    max_mask_fraction: float = param(0.3, "release", "drop masks larger than this image share")
+    min_score: float = param(0.25, "release")
+    contained_inner: float = param(0.8, "release", "intersection/area_j for box j inside box i")
+    contained_outer: float = param(0.7, "release", "intersection/area_i upper bound")
+    masked_crop_weight: float = param(0.75, "release", "CLIP: masked crop vs padded crop")
+    crop_padding_px: int = param(20, "release")
+    sam_multimask: int = param(3, "release", "SAM masks per box, best kept")
+    detector_model: str = param("IDEA-Research/grounding-dino-tiny", "ours")
+    segmenter_model: str = param("facebook/sam-vit-base", "ours")
+    encoder_model: str = param("laion/CLIP-ViT-H-14-laion2B-s32B-b79K", "release")
+    oracle_miss_rate: float = param(0.10, "issue 6", "instances missed per frame")
+    oracle_mask_jitter_px: int = param(2, "issue 6", "max erosion/dilation of masks")
+    oracle_label_swap_rate: float = param(0.05, "issue 6", "labels replaced by a synonym")
+    oracle_fragment_rate: float = param(0.05, "issue 6", "spurious fragment detections")
+    seed: int = param(0, "ours")
+
+
+@dataclass
+class MappingConfig:
+    dbscan_min_samples: int = param(10, "release")
+    dbscan_knn: int = param(10, "release", "k of the k-th neighbour distance for eps")
+    dbscan_eps_percentile: float = param(95.0, "release")
+    min_voxels: int = param(10, "release", "detections and objects need this many voxels")
+    w_geometric: float = param(0.5, "release")
+    w_visual: float = param(0.4, "release")
+    w_text: float = param(0.1, "release")
+    sim_threshold: float = param(0.75, "release", "delta_sim for joining an object")
+    nn_radius_voxels: int = param(1, "paper", "delta_nn = 1 cm = one voxel")
+    denoise_every_min: int = param(20, "release", "denoise every max(20, N/5) frames")
+    merge_threshold: float = param(0.80, "release")
+    min_detections: int = param(3, "release")
+    min_detections_update: int = param(2, "release")
+
+
+@dataclass
+class GraphConfig:
+    floor_height_m: float = param(0.15, "release", "lowest point below this: on the floor")
+    footprint_cover: float = param(0.6, "release", "share of XY footprint a supporter must cover")
+    max_support_gap_m: float = param(
+        0.10, "ours", "a cup on a shelf is not 'on' the table 1 m below"
+    )
+    belong_radius_m: float = param(0.1, "release")
+    inside_ratio: float = param(0.95, "release")
+    footprint_cell_m: float = param(0.02, "ours", "rasterised XY footprints")
+
+
+@dataclass
+class RelocConfig:
+    icp_voxel_sizes_m: list[float] = param([0.04, 0.02, 0.01], "release")
+    icp_iterations: list[int] = param([50, 30, 14], "release")
+    icp_lambda_geometric: float = param(0.9999, "release")
+    icp_normal_radius_factor: float = param(3.0, "release")
+    icp_normal_max_nn: int = param(30, "release")
+    icp_min_correspondence_ratio: float = param(0.2, "release", ">= 1/5 of the smaller cloud")
+    retrieval_top_k: int = param(5, "ours")
+    min_pnp_inliers: int = param(30, "ours")
+    max_translation_error_m: float = param(0.05, "paper", "benchmark success")
+    max_rotation_error_deg: float = param(5.0, "paper", "benchmark success")
+
+
+@dataclass
+class ChangeConfig:
+    delta_z_m: float = param(0.02, "release", "delete a voxel seen through by this much")
+    delta_z_colour_m: float = param(0.01, "release", "smaller gap if the colour changed too")
+    delta_colour: float = param(0.1, "release", "RGB distance in [0,1]")
+    object_removed_fraction: float = param(0.5, "release", "objects losing more are deleted")
+
+
+@dataclass
+class PlannerConfig:
+    backend: str = param("rules", "ours", "rules | local | openai")
+    openai_base_url: str = param("https://api.openai.com/v1", "ours")
+    openai_model: str = param("gpt-4o", "paper")
+    api_key_env: str = param("OPENAI_API_KEY", "ours")
+    max_retries: int = param(3, "ours", "bounded, unlike the release")
+    timeout_s: float = param(30.0, "ours")
+
+
+@dataclass
+class NavigationConfig:
+    cell_m: float = param(0.05, "release")
+    band_min_m: float = param(0.1, "release")
+    band_max_m: float = param(1.3, "release")
+    min_voxels_per_cell: int = param(
+        10, "ours", "release's 100 misses a 1 cm table top (25 voxels per 5 cm cell)"
+    )
+    standoff_m: float = param(0.45, "ours")
+    linear_pid: list[float] = param([0.8, 0.1, 0.05], "release")
+    angular_pid: list[float] = param([0.85, 0.05, 0.05], "release")
+    max_linear_mps: float = param(0.3, "release")
+    max_angular_deg_s: float = param(20.0, "release")
+    control_hz: float = param(20.0, "release")
+
+
+@dataclass
+class GroundingConfig:
+    top_a: int = param(3, "release")
+    top_b: int = param(5, "release")
+
+
+@dataclass
+class ManipulationConfig:
+    crop_padding_px: int = param(150, "release")
+    rotation_weight: float = param(0.7, "release")
+    translation_weight: float = param(0.3, "release")
+    side_grasp_aspect: float = param(2.0, "release", "side grasp if height > 2 x width")
+    top_grasp_lowering_m: float = param(0.05, "release", "lowered by min(0.05, H/3)")
+    place_height_m: float = param(0.1, "paper", "drop height above the target surface")
+    place_band_m: float = param(0.1, "paper", "|y - y_m| band of target points")
+
+
+@dataclass
+class Config:
+    """Every parameter of dovsg; sections mirror the pipeline stages."""
+
+    scan: ScanConfig = field(default_factory=ScanConfig)
+    voxel: VoxelConfig = field(default_factory=VoxelConfig)
+    floor: FloorConfig = field(default_factory=FloorConfig)
+    classes: ClassesConfig = field(default_factory=ClassesConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    mapping: MappingConfig = field(default_factory=MappingConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    reloc: RelocConfig = field(default_factory=RelocConfig)
+    change: ChangeConfig = field(default_factory=ChangeConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    navigation: NavigationConfig = field(default_factory=NavigationConfig)
+    grounding: GroundingConfig = field(default_factory=GroundingConfig)
+    manipulation: ManipulationConfig = field(default_factory=ManipulationConfig)
+
+    # ---- serialisation -------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, origin: str = "config") -> Config:
+        cfg = cls()
+        for section, values in data.items():
+            if not isinstance(values, dict):
+                raise ConfigError(f"{origin}: section {section!r} must be a mapping")
+            for key, value in values.items():
+                cfg.set(f"{section}.{key}", value, origin=origin)
+        return cfg
+
+    @classmethod
+    def load(cls, path: str | Path) -> Config:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
+        try:
+            if path.suffix == ".toml":
+                data = tomllib.loads(text)
+            elif path.suffix == ".json":
+                data = json.loads(text)
+            else:
+                data = yaml.safe_load(text) or {}
+        except (tomllib.TOMLDecodeError, yaml.YAMLError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.')} ({exc})") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: top level must be a mapping of sections")
+        return cls.from_dict(data, origin=str(path))
+
+    # ---- access ---------------------------------------------------------------------
+    def set(self, dotted: str, value: Any, *, origin: str = "override") -> None:
+        """Set ``section.key`` to ``value``, converting strings from the command line."""
+        section_name, _, key = dotted.partition(".")
+        section = getattr(self, section_name, None)
+        if not key or section is None or not is_dataclass(section):
+            raise ConfigError(f"{origin}: unknown config section in {dotted!r}")
+        hints = get_type_hints(type(section))
+        if key not in hints:
+            known = ", ".join(f.name for f in fields(section))
+            raise ConfigError(f"{origin}: unknown key {dotted!r} (known: {known})")
+        setattr(section, key, _coerce(hints[key], value, f"{origin}: {dotted}"))
+
+    def apply_overrides(self, overrides: list[str]) -> Config:
+        for item in overrides:
+            key, sep, raw = item.partition("=")
+            if not sep:
+                raise ConfigError(f"override {item!r} must look like section.key=value")
+            self.set(key.strip(), raw.strip(), origin="--set")
+        return self
+
+    def describe(self) -> list[dict[str, Any]]:
+        """Every parameter with its value, source and meaning (for `dovsg config`)."""
+        rows = []
+        for sf in fields(self):
+            section = getattr(self, sf.name)
+            for f in fields(section):
+                rows.append(
+                    {
+                        "key": f"{sf.name}.{f.name}",
+                        "value": getattr(section, f.name),
+                        "source": f.metadata.get("source", ""),
+                        "doc": f.metadata.get("doc", ""),
+                    }
+                )
+        return rows
+
+
+def _coerce(hint: Any, value: Any, where: str) -> Any:
+    origin = get_origin(hint)
+    try:
+        if origin is list:
+            (inner,) = get_args(hint)
+            if isinstance(value, str):
+                value = yaml.safe_load(value) if value.strip().startswith("[") else value.split(",")
+            if not isinstance(value, list | tuple):
+                raise TypeError("expected a list")
+            return [_coerce(inner, v, where) for v in value]
+        if hint is bool:
+            if isinstance(value, str):
+                low = value.lower()
+                if low in {"1", "true", "yes", "on"}:
+                    return True
+                if low in {"0", "false", "no", "off"}:
+                    return False
+                raise ValueError(value)
+            if not isinstance(value, bool):
+                raise TypeError("expected a boolean")
+            return value
+        if hint is int:
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise TypeError("expected an integer")
+            return int(value)
+        if hint is float:
+            if isinstance(value, bool):
+                raise TypeError("expected a number")
+            return float(value)
+        if hint is str:
+            return str(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: cannot use {value!r} ({exc})") from None
+    return value

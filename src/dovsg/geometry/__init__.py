@@ -1,0 +1,1 @@
+"""Pure geometry: camera models, rigid transforms, voxel hashing, floor alignment."""
