@@ -1,0 +1,51 @@
+"""The benchmark output contract (formats.md): JSON with machine + config, Markdown beside it.
+
+Every ``dovsg bench NAME --json OUT`` builds its results dict, then calls :func:`write_bench`.
+"""
+
+from __future__ import annotations
+
+import resource
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from dovsg.config import Config
+from dovsg.fsutil import atomic_write_json, atomic_write_text
+from dovsg.runs import machine_info
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process (Linux reports kilobytes)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def bench_document(name: str, results: dict[str, Any], config: Config) -> dict[str, Any]:
+    return {"benchmark": name, **results, "machine": machine_info(), "config": config.to_dict()}
+
+
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    def fmt(v: Any) -> str:
+        if v is None:
+            return "n/a"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def write_bench(out: Path, doc: dict[str, Any], markdown: str) -> tuple[Path, Path]:
+    """Write OUT (JSON) and OUT.md; the Markdown gets the machine line appended."""
+    m = doc.get("machine", {})
+    footer = (
+        f"\n_machine: {m.get('cores')} cores, load {m.get('load_avg')}, python {m.get('python')}, "
+        f"dovsg {m.get('dovsg_version')}, git {m.get('git')}_\n"
+    )
+    out = Path(out)
+    atomic_write_json(out, doc)
+    md_path = out.with_suffix(".md")
+    atomic_write_text(md_path, markdown + footer)
+    return out, md_path

@@ -1,0 +1,58 @@
+"""Pinhole projection and back-projection, vectorised over pixels and points."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dovsg.geometry.transforms import invert
+from dovsg.types import Intrinsics
+
+
+def pixel_rays(intr: Intrinsics) -> NDArray[np.float64]:
+    """(H, W, 3) camera-frame rays with z = 1 for every pixel centre."""
+    u, v = np.meshgrid(np.arange(intr.width), np.arange(intr.height))
+    return np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones(u.shape)], axis=-1)
+
+
+def backproject(
+    depth: NDArray[Any],
+    intr: Intrinsics,
+    mask: NDArray[np.bool_] | None = None,
+    pose: NDArray[Any] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Points of valid (finite, > 0) depth pixels inside ``mask``.
+
+    Returns (N, 3) points (in the world if ``pose`` camera-to-world is given, else in the
+    camera frame) and the (N,) flat pixel indices they came from.
+    """
+    valid = np.isfinite(depth) & (depth > 0)
+    if mask is not None:
+        valid &= mask
+    flat = np.flatnonzero(valid)
+    v, u = np.divmod(flat, intr.width)
+    z = depth.reshape(-1)[flat].astype(np.float64)
+    pts = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], axis=1)
+    if pose is not None:
+        pts = pts @ pose[:3, :3].T + pose[:3, 3]
+    return pts, flat
+
+
+def project(
+    points_world: NDArray[Any], intr: Intrinsics, pose: NDArray[Any]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Project world points into a camera (pose camera-to-world).
+
+    Returns pixel coordinates (N, 2) as (u, v), camera depth z (N,), and whether each point is
+    in front of the camera and inside the image.
+    """
+    w2c = invert(pose)
+    cam = np.asarray(points_world, dtype=np.float64) @ w2c[:3, :3].T + w2c[:3, 3]
+    z = cam[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = intr.fx * cam[:, 0] / z + intr.cx
+        v = intr.fy * cam[:, 1] / z + intr.cy
+    inside = (z > 0) & (u >= -0.5) & (u < intr.width - 0.5) & (v >= -0.5) & (v < intr.height - 0.5)
+    return np.stack([u, v], axis=1), z, inside
