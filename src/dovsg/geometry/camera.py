@@ -56,3 +56,35 @@ def project(
         v = intr.fy * cam[:, 1] / z + intr.cy
     inside = (z > 0) & (u >= -0.5) & (u < intr.width - 0.5) & (v >= -0.5) & (v < intr.height - 0.5)
     return np.stack([u, v], axis=1), z, inside
+
+
+def stride_mask(height: int, width: int, stride: int) -> NDArray[np.bool_]:
+    """A pixel grid mask keeping every ``stride``-th row and column (cheap subsampling)."""
+    if stride < 1:
+        raise ValueError(f"pixel stride must be >= 1, got {stride}")
+    mask = np.zeros((height, width), dtype=bool)
+    mask[::stride, ::stride] = True
+    return mask
+
+
+def frame_points(
+    depth: NDArray[Any],
+    intr: Intrinsics,
+    pose: NDArray[Any] | None,
+    depth_min: float,
+    depth_max: float,
+    stride: int = 1,
+    mask: NDArray[np.bool_] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """World (or camera) points of the pixels with depth in [depth_min, depth_max].
+
+    ``stride`` keeps every n-th row and column; ``mask`` restricts to a pixel set.
+    """
+    d = np.asarray(depth)
+    with np.errstate(invalid="ignore"):
+        keep = (d >= depth_min) & (d <= depth_max)
+    if stride > 1:
+        keep &= stride_mask(intr.height, intr.width, stride)
+    if mask is not None:
+        keep &= mask
+    return backproject(d, intr, mask=keep, pose=pose)
