@@ -186,6 +186,52 @@ class ManipulationConfig:
 
 
 @dataclass
+class SimConfig:
+    """The PyBullet world (dovsg.sim): rooms, scans, depth noise, scene changes, trials."""
+
+    width: int = param(640, "ours", "scan image width (D455 colour stream at 640x480)")
+    height: int = param(480, "ours", "scan image height")
+    fx: float = param(386.0, "ours", "focal length at 640x480, close to a RealSense D455")
+    fy: float = param(386.0, "ours", "focal length at 640x480")
+    near_m: float = param(0.05, "ours", "renderer near plane")
+    far_m: float = param(12.0, "ours", "renderer far plane; rooms are < 10 m across")
+    frames: int = param(60, "ours", "frames of a simulated hand-held scan")
+    camera_height_m: float = param(1.45, "ours", "hand-held camera height above the floor")
+    camera_pitch_deg: float = param(32.0, "ours", "downward tilt of the hand-held camera")
+    camera_yaw_sweep_deg: float = param(35.0, "ours", "yaw oscillation around the outward view")
+    camera_wall_clearance_m: float = param(
+        1.2, "ours", "the walking loop keeps this far from the walls (furniture is <= 0.65 m deep)"
+    )
+    area_m2: float = param(18.0, "ours", "default floor area of a generated room")
+    max_area_m2: float = param(40.0, "issue 4", "largest room (efficiency benchmark)")
+    objects_min: int = param(15, "issue 4", "small objects per room, lower bound")
+    objects_max: int = param(30, "issue 4", "small objects per room, upper bound")
+    hidden_fraction: float = param(
+        0.2, "ours", "share of objects put inside drawers/cabinets (Appearance needs hidden ones)"
+    )
+    settle_steps: int = param(240, "ours", "physics steps (1 s at 240 Hz) before any scan")
+    depth_noise: bool = param(True, "issue 4", "apply the depth noise model to scans")
+    depth_baseline_m: float = param(0.095, "ours", "D455 stereo baseline")
+    depth_subpixel: float = param(0.08, "ours", "disparity noise (px, 1 sigma) of a D4xx camera")
+    depth_disparity_step: float = param(
+        1.0 / 32.0, "ours", "disparity quantisation (px): D4xx sub-pixel resolution"
+    )
+    depth_edge_jump_m: float = param(0.05, "ours", "a depth jump this large is an edge")
+    depth_edge_dropout: float = param(0.6, "ours", "chance an edge pixel has no depth")
+    depth_random_dropout: float = param(0.005, "ours", "chance any pixel has no depth")
+    depth_max_m: float = param(6.0, "ours", "no depth beyond this (D455 usable range)")
+    minor_min_m: float = param(0.05, "paper", "Minor Adjustment: moved at least 5 cm")
+    minor_max_m: float = param(0.20, "paper", "Minor Adjustment: moved at most 20 cm")
+    positional_min_m: float = param(1.5, "ours", "Positional Shift: new place this far away")
+    visible_min_pixels: int = param(
+        40, "ours", "pixels (at 640x480, scaled by image area) for 'visible' in a view"
+    )
+    robot_base_noise_m: float = param(0.05, "ours", "odometry error of base_pose_guess")
+    robot_base_noise_deg: float = param(2.0, "ours", "odometry heading error of base_pose_guess")
+    trial_attempts: int = param(30, "ours", "regenerations before a trial is given up")
+
+
+@dataclass
 class Config:
     """Every parameter of dovsg; sections mirror the pipeline stages."""
 
@@ -202,6 +248,7 @@ class Config:
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
     grounding: GroundingConfig = field(default_factory=GroundingConfig)
     manipulation: ManipulationConfig = field(default_factory=ManipulationConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
 
     # ---- serialisation -------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
