@@ -81,9 +81,32 @@ class PerceptionConfig:
     masked_crop_weight: float = param(0.75, "release", "CLIP: masked crop vs padded crop")
     crop_padding_px: int = param(20, "release")
     sam_multimask: int = param(3, "release", "SAM masks per box, best kept")
+    detector: str = param("grounding-dino", "paper", "grounding-dino | owlv2")
     detector_model: str = param("IDEA-Research/grounding-dino-tiny", "ours")
-    segmenter_model: str = param("facebook/sam-vit-base", "ours")
+    segmenter: str = param("sam2", "paper", "sam | sam2 (box prompts)")
+    segmenter_model: str = param(
+        "facebook/sam2.1-hiera-large", "ours", "the paper's SAM2; a hub id or a local folder"
+    )
+    encoder: str = param("clip", "paper", "clip | siglip")
     encoder_model: str = param("laion/CLIP-ViT-H-14-laion2B-s32B-b79K", "release")
+    tagger: str = param(
+        "zeroshot", "ours", "zeroshot | classes | ram; RAM weights are not on the model hub"
+    )
+    tagger_model: str = param("", "ours", "Recognize-Anything checkpoint file (tagger=ram)")
+    tagger_classes: list[str] = param([], "ours", "fixed class list (tagger=classes)")
+    tagger_vocabulary: str = param("", "ours", "one class per line; empty: the shipped list")
+    tagger_prompt: str = param("a photo of a {}", "ours", "CLIP prompt for zero-shot tags")
+    tagger_top_k: int = param(20, "ours", "at most this many tags per image")
+    tagger_min_probability: float = param(
+        0.02, "ours", "softmax share over the vocabulary a tag needs in some view"
+    )
+    tagger_grid: int = param(2, "ours", "also score g x g tiles: small objects vanish whole-image")
+    owl_prompt: str = param("a photo of a {}", "ours", "OWLv2 text query per class")
+    max_detections: int = param(100, "ours", "best boxes after NMS sent to the segmenter")
+    device: str = param("auto", "ours", "auto (CUDA when present) | cpu | cuda[:N]")
+    half_precision: bool = param(True, "ours", "fp16 weights on CUDA; CPU stays fp32")
+    encoder_batch_size: int = param(32, "ours", "crops per encoder forward pass")
+    segmenter_box_batch: int = param(64, "ours", "box prompts per mask-decoder pass")
     oracle_miss_rate: float = param(0.10, "issue 6", "instances missed per frame")
     oracle_mask_jitter_px: int = param(2, "issue 6", "max erosion/dilation of masks")
     oracle_label_swap_rate: float = param(0.05, "issue 6", "labels replaced by a synonym")
