@@ -1,0 +1,266 @@
+"""The three relation rules (method step 9), each a pure function of one object and its neighbours.
+
+For an object X the parent edge is chosen in this order:
+
+1. **belong** (X is a part): the non-leaf object with the largest share of X's voxels within
+   ``belong_radius_m``; ties go to the closer object (a handle's drawer front is closer than
+   the cabinet around it).
+2. **inside**: the innermost (smallest hull) container holding >= ``inside_ratio`` of X's voxels
+   in its 3-D hull. Containers are the config's container classes plus every object owning a
+   part.
+3. **on** a supporter: an object below X whose surface under X is at most
+   ``max_support_gap_m`` below X's bottom and whose surface layer's footprint covers
+   > ``footprint_cover`` of X's footprint; smallest gap first. This runs before the floor rule,
+   so a book on a shelf 5 cm above the floor is on the shelf.
+4. **on** the floor when X's bottom is below ``floor_height_m``; otherwise the floor with rule
+   ``unsupported`` (nothing holds it up: a detection floating in the air, or a wall object).
+
+Why the result is always a tree: every candidate parent of a non-leaf-part object must rank
+strictly below it in the total order ``(lowest voxel row, -voxel count, id)`` (a supporter is
+lower, a container holds the object so it starts no higher and is bigger), and leaf parts
+(handles, knobs) never parent anything. Every chain of edges therefore strictly decreases in
+rank and ends at the floor, and because each choice depends only on the object and its
+neighbours, a local update can recompute just the affected objects (see :mod:`.build`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dovsg.config import ClassesConfig, GraphConfig
+from dovsg.graph.shapes import ObjectShape, dilate_cells, in_sorted, shape_from_voxel_keys
+from dovsg.mapping.objects import MapObject
+from dovsg.types import FLOOR_ID, Edge, Relation
+
+RULE_BELONG = "part-share"
+RULE_INSIDE = "hull"
+RULE_SUPPORT = "support"
+RULE_FLOOR = "floor"
+RULE_UNSUPPORTED = "unsupported"
+
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class ObjectInfo:
+    """What is known of an object without reading its voxels: class flags, extent, rank."""
+
+    id: str
+    label: str
+    is_part: bool
+    is_leaf_part: bool
+    is_container_class: bool
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    n_voxels: int
+    voxel: float
+
+    @property
+    def rank(self) -> tuple[int, int, str]:
+        return (int(np.floor(self.lo[2] / self.voxel + 0.5)), -self.n_voxels, self.id)
+
+
+def classify(
+    label: str, is_part_flag: bool, classes: ClassesConfig, graph: GraphConfig
+) -> tuple[bool, bool, bool]:
+    """(is_part, is_leaf_part, is_container_class) of a label."""
+    name = label.strip().lower()
+    is_part = is_part_flag or name in {p.lower() for p in classes.parts}
+    leaf = is_part and name in {p.lower() for p in graph.leaf_parts}
+    container = name in {c.lower() for c in classes.containers}
+    return is_part, leaf, container
+
+
+def object_info(obj: MapObject, classes: ClassesConfig, graph: GraphConfig) -> ObjectInfo:
+    lo, hi = obj.bbox()
+    part, leaf, cont = classify(obj.label, obj.is_part, classes, graph)
+    return ObjectInfo(
+        obj.id,
+        obj.label,
+        part,
+        leaf,
+        cont,
+        (float(lo[0]), float(lo[1]), float(lo[2])),
+        (float(hi[0]), float(hi[1]), float(hi[2])),
+        len(obj.voxels),
+        float(obj.voxels.size),
+    )
+
+
+def interaction_margin(graph: GraphConfig) -> float:
+    """XY distance beyond which two objects cannot influence each other's parent edge."""
+    support = (
+        graph.support_search_cells + graph.footprint_closing_cells + 2
+    ) * graph.footprint_cell_m
+    return max(support, graph.belong_radius_m) + _EPS
+
+
+class RelationRules:
+    """Evaluates the rules for any object of one object set.
+
+    ``infos`` gives every object's extent and rank up front (cheap); voxel geometry is read
+    lazily from ``objects`` only for the objects a rule actually inspects.
+    """
+
+    def __init__(
+        self,
+        objects: Mapping[str, MapObject],
+        infos: Mapping[str, ObjectInfo],
+        graph: GraphConfig,
+        classes: ClassesConfig,
+    ) -> None:
+        self.objects = objects
+        self.infos = dict(infos)
+        self.cfg = graph
+        self.classes = classes
+        self.ids = list(self.infos)
+        self._index = {oid: i for i, oid in enumerate(self.ids)}
+        self.lo = np.array([self.infos[i].lo for i in self.ids], dtype=np.float64).reshape(-1, 3)
+        self.hi = np.array([self.infos[i].hi for i in self.ids], dtype=np.float64).reshape(-1, 3)
+        self._shapes: dict[str, ObjectShape] = {}
+
+    # ---- geometry access --------------------------------------------------------------
+    def shape(self, oid: str) -> ObjectShape:
+        s = self._shapes.get(oid)
+        if s is None:
+            obj, info = self.objects[oid], self.infos[oid]
+            s = shape_from_voxel_keys(
+                oid,
+                info.label,
+                obj.voxels.keys,
+                info.voxel,
+                is_part=info.is_part,
+                is_leaf_part=info.is_leaf_part,
+                is_container_class=info.is_container_class,
+                cell=self.cfg.footprint_cell_m,
+                closing_cells=self.cfg.footprint_closing_cells,
+            )
+            self._shapes[oid] = s
+        return s
+
+    def near_xy(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin: float) -> list[str]:
+        """Ids whose XY extent comes within ``margin`` of the box [lo, hi]."""
+        if not self.ids:
+            return []
+        ok = np.all(
+            (self.lo[:, :2] <= hi[:2] + margin) & (self.hi[:, :2] >= lo[:2] - margin), axis=1
+        )
+        return [self.ids[i] for i in np.flatnonzero(ok)]
+
+    def _near_3d(self, oid: str, margin: float) -> list[str]:
+        i = self._index[oid]
+        lo, hi = self.lo[i], self.hi[i]
+        ok = np.all((self.lo <= hi + margin) & (self.hi >= lo - margin), axis=1)
+        ok[i] = False
+        return [self.ids[j] for j in np.flatnonzero(ok)]
+
+    # ---- containers -------------------------------------------------------------------
+    def containers(self, owner_edges: Mapping[str, Edge]) -> set[str]:
+        """Container classes plus every object that owns a part (leaf parts never contain)."""
+        out = {
+            i for i, inf in self.infos.items() if inf.is_container_class and not inf.is_leaf_part
+        }
+        out |= {e.parent for e in owner_edges.values() if e.relation is Relation.BELONG}
+        return {c for c in out if c in self.infos and not self.infos[c].is_leaf_part}
+
+    # ---- rule 1: belong -----------------------------------------------------------------
+    def owner(self, oid: str, version: int = 0) -> Edge | None:
+        info = self.infos[oid]
+        if not info.is_part:
+            return None
+        radius = self.cfg.belong_radius_m
+        best: tuple[float, float, tuple[int, int, str]] | None = None
+        best_id = None
+        for cid in self._near_3d(oid, radius):
+            c = self.infos[cid]
+            if c.is_leaf_part:
+                continue
+            if not info.is_leaf_part and (c.is_part or not c.rank < info.rank):
+                continue
+            d, _ = self.shape(cid).kdtree.query(
+                self.shape(oid).centres, distance_upper_bound=radius + _EPS
+            )
+            hit = np.isfinite(d)
+            share = float(hit.mean())
+            if share <= 0:
+                continue
+            key = (-share, float(d[hit].mean()), c.rank)
+            if best is None or key < best:
+                best, best_id = key, cid
+        if best_id is None:
+            return None
+        return Edge(oid, best_id, Relation.BELONG, RULE_BELONG, version)
+
+    # ---- rules 2-4: placement -----------------------------------------------------------
+    def placement(self, oid: str, containers: set[str], version: int = 0) -> Edge:
+        info = self.infos[oid]
+        container = self._container(oid, containers)
+        if container is not None:
+            return Edge(oid, container, Relation.INSIDE, RULE_INSIDE, version)
+        supporter = self._supporter(oid)
+        if supporter is not None:
+            return Edge(oid, supporter, Relation.ON, RULE_SUPPORT, version)
+        rule = RULE_FLOOR if info.lo[2] < self.cfg.floor_height_m else RULE_UNSUPPORTED
+        return Edge(oid, FLOOR_ID, Relation.ON, rule, version)
+
+    def _container(self, oid: str, containers: set[str]) -> str | None:
+        info = self.infos[oid]
+        best: tuple[float, tuple[int, int, str]] | None = None
+        best_id = None
+        for cid in self._near_3d(oid, 0.0):
+            c = self.infos[cid]
+            if cid not in containers or not c.rank < info.rank:
+                continue
+            pts = self.shape(oid).centres
+            # cheap bound first: the hull lies inside the container's box
+            in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi)), axis=1)
+            if in_box.mean() < self.cfg.inside_ratio:
+                continue
+            hull = self.shape(cid).hull
+            if hull.contains(pts[in_box]).sum() < self.cfg.inside_ratio * len(pts) - _EPS:
+                continue
+            key = (hull.volume, c.rank)
+            if best is None or key < best:
+                best, best_id = key, cid
+        return best_id
+
+    def _supporter(self, oid: str) -> str | None:
+        info = self.infos[oid]
+        cfg = self.cfg
+        margin = (cfg.support_search_cells + 1) * cfg.footprint_cell_m
+        i = self._index[oid]
+        cands = [
+            c
+            for c in self.near_xy(self.lo[i], self.hi[i], margin)
+            if c != oid and not self.infos[c].is_leaf_part and self.infos[c].rank[0] < info.rank[0]
+        ]
+        if not cands:
+            return None
+        x = self.shape(oid)
+        fp = x.footprint
+        around = dilate_cells(fp, cfg.support_search_cells)
+        best: tuple[float, float, tuple[int, int, str]] | None = None
+        best_id = None
+        for cid in cands:
+            s = self.shape(cid)
+            below = in_sorted(around, s.voxel_cells) & (
+                s.tops <= x.bottom + cfg.support_contact_tol_m + _EPS
+            )
+            if not below.any():
+                continue
+            surface = float(s.tops[below].max())
+            gap = max(x.bottom - surface, 0.0)
+            if gap > cfg.max_support_gap_m + _EPS:
+                continue
+            layer = (s.tops >= surface - cfg.support_layer_m - _EPS) & (s.tops <= surface + _EPS)
+            cover = float(in_sorted(s.layer_footprint(layer), fp).mean())
+            if cover <= cfg.footprint_cover:
+                continue
+            key = (gap, -cover, self.infos[cid].rank)
+            if best is None or key < best:
+                best, best_id = key, cid
+        return best_id

@@ -1,0 +1,94 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dovsg.config import Config
+from dovsg.graph import build_graph
+from dovsg.graph.layouts import box_voxels, kitchen
+from dovsg.graph.relations import RULE_FLOOR, RULE_SUPPORT, RULE_UNSUPPORTED
+from dovsg.graph.shapes import filled_footprint, volume_hull
+from dovsg.mapping.objects import MapObject
+from dovsg.types import FLOOR_ID, Relation
+
+
+def test_kitchen_relations_match_construction() -> None:
+    layout = kitchen()
+    g = build_graph(layout.objects, version=3)
+    g.validate()
+    got = {oid: (e.parent, e.relation) for oid, e in g.edges.items()}
+    assert got == layout.truth
+    assert g.edges["lamp"].rule == RULE_UNSUPPORTED
+    assert g.edges["table"].rule == RULE_FLOOR
+    assert g.edges["mug"].rule == RULE_SUPPORT
+    assert {e.version for e in g.edges.values()} == {3}
+
+
+def test_max_support_gap_separates_shelf_from_table() -> None:
+    # the glass on a board 1 m above a table, with the board removed: not on the table
+    layout = kitchen()
+    objs = dict(layout.objects)
+    g = build_graph(objs)
+    assert g.parent("glass") == "shelf"
+    del objs["shelf"]
+    g = build_graph(objs)
+    assert g.edges["glass"].parent == FLOOR_ID
+    assert g.edges["glass"].rule == RULE_UNSUPPORTED
+    # a larger allowed gap makes the table the supporter again
+    cfg = Config()
+    cfg.graph.max_support_gap_m = 1.0
+    assert build_graph(objs, cfg).parent("glass") == "table"
+
+
+def test_thin_and_collinear_footprints() -> None:
+    cells = np.array([[0, 0], [1, 0], [2, 0], [3, 0]])
+    fp = filled_footprint(cells, closing_cells=2)
+    assert fp.size == 4  # a line stays a line (closing never grows past the box)
+    assert filled_footprint(np.array([[5, 5]]), 2).size == 1
+    ring = np.array([[i, j] for i in range(5) for j in range(5) if i in (0, 4) or j in (0, 4)])
+    assert filled_footprint(ring, 0).size == 25  # enclosed hole filled
+    # a one-voxel rod standing on a one-voxel-wide beam
+    beam = box_voxels((0, 0, 0.5), (1.0, 0.01, 0.51), 0.01)
+    rod = box_voxels((0.5, 0.0, 0.51), (0.51, 0.01, 0.8), 0.01)
+    g = build_graph([MapObject("beam", "beam", beam), MapObject("rod", "rod", rod)])
+    assert (g.parent("rod"), g.edges["rod"].relation) == ("beam", Relation.ON)
+
+
+def test_hull_of_flat_voxels_is_not_degenerate() -> None:
+    flat = (
+        np.stack(np.meshgrid(np.arange(5), np.arange(5), [0], indexing="ij"), -1).reshape(-1, 3)
+        + 0.5
+    ) * 0.01
+    hull = volume_hull(flat, 0.01)
+    assert hull.volume == pytest.approx(0.05 * 0.05 * 0.01)
+    assert hull.contains(flat).all()  # boundary voxels are inside (no off-by-one)
+    line = flat[:5]
+    assert volume_hull(line, 0.01).volume == pytest.approx(0.05 * 0.01 * 0.01)
+
+
+def test_handle_prefers_drawer_over_cabinet_and_cabinet_becomes_container() -> None:
+    layout = kitchen()
+    g = build_graph(layout.objects)
+    assert g.parent("handle") == "drawer"
+    assert g.parent("drawer") == "cabinet"
+    # a plain object ("crate", not a container class) gains containment by owning a part
+    crate = box_voxels((5.0, 0.0, 0.0), (5.5, 0.5, 0.4), 0.01, open_top_shell=True)
+    ball = box_voxels((5.2, 0.2, 0.02), (5.3, 0.3, 0.12), 0.01)
+    knob = box_voxels((5.2, -0.03, 0.2), (5.25, 0.0, 0.25), 0.01)
+    objs = {"crate": MapObject("crate", "crate", crate), "ball": MapObject("ball", "ball", ball)}
+    assert build_graph(objs).edges["ball"].relation is Relation.ON
+    objs["knob"] = MapObject("knob", "knob", knob, is_part=True)
+    g = build_graph(objs)
+    assert g.edges["knob"].relation is Relation.BELONG and g.parent("knob") == "crate"
+    assert (g.parent("ball"), g.edges["ball"].relation) == ("crate", Relation.INSIDE)
+
+
+def test_inside_needs_95_percent() -> None:
+    box = box_voxels((0, 0, 0), (0.4, 0.4, 0.3), 0.01, open_top_shell=True)
+    # 20 cm tall bottle in a 30 cm box: inside; 40 cm tall: sticks out, so on the box bottom
+    short = box_voxels((0.1, 0.1, 0.01), (0.2, 0.2, 0.21), 0.01)
+    tall = box_voxels((0.1, 0.1, 0.01), (0.2, 0.2, 0.41), 0.01)
+    g = build_graph([MapObject("box", "box", box), MapObject("b", "bottle", short)])
+    assert g.edges["b"].relation is Relation.INSIDE
+    g = build_graph([MapObject("box", "box", box), MapObject("b", "bottle", tall)])
+    assert (g.parent("b"), g.edges["b"].relation) == ("box", Relation.ON)
