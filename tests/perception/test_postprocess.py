@@ -266,3 +266,12 @@ def test_fuse_visual_weights_and_norm() -> None:
     np.testing.assert_allclose(fuse_visual(m, m), mn, atol=1e-6)
     with pytest.raises(PerceptionInputError):
         fuse_visual(m, p[:, :4])
+
+
+def test_filter_segments_with_nothing_left() -> None:
+    none = filter_segments(np.zeros((0, 4)), [], np.zeros((0, 8, 8)), [], (8, 8, 3), PARAMS)
+    assert none.index.size == 0 and none.masks.shape == (0, 8, 8) and none.boxes.shape == (0, 4)
+    weak = filter_segments(
+        np.array([[0, 0, 8, 8.0]]), [0.1], np.ones((1, 8, 8)), [1.0], (8, 8, 3), PARAMS
+    )
+    assert weak.index.size == 0 and weak.masks.shape == (0, 8, 8)

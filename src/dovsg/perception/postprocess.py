@@ -144,8 +144,8 @@ def mask_filter(
     masks: NDArray[np.bool_], scores: NDArray[Any], params: PostprocessParams
 ) -> NDArray[np.bool_]:
     """Which detections survive: enough pixels, not too much of the image, confident enough."""
-    area = masks.reshape(len(masks), -1).sum(axis=1)
-    image_pixels = masks.shape[1] * masks.shape[2] if masks.ndim == 3 else 1
+    area = masks.sum(axis=(1, 2))
+    image_pixels = masks.shape[1] * masks.shape[2]
     scores = np.asarray(scores, np.float64)
     return (
         (area >= params.min_mask_pixels)
@@ -229,7 +229,7 @@ def filter_segments(
     sub = subtract_contained(
         boxes[index], masks[index], params.contained_inner, params.contained_outer
     )
-    left = sub.reshape(len(sub), -1).sum(axis=1) >= params.min_mask_pixels
+    left = sub.sum(axis=(1, 2)) >= params.min_mask_pixels
     index, sub = index[left], sub[left]
     return Kept(
         index=index.astype(np.int64),
