@@ -54,6 +54,7 @@ def _plan(a: str, b: str, x: str, c: str) -> dict[str, Any]:
 def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
+        ctx.unique_labels = True
         before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         try:
             entries = apply_level(ctx, level)
