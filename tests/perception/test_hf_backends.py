@@ -251,3 +251,17 @@ def test_pipeline_with_fixed_classes_and_bad_names(tiny_models) -> None:  # noqa
     cfg.perception.tagger = "ram"
     with pytest.raises(DovsgError, match="recognize-anything"):
         build_pipeline(cfg)
+
+
+def test_class_scores_take_the_best_token_of_each_span() -> None:
+    from dovsg.perception.hf.detectors import class_scores
+
+    # "mug . kitchen table ." -> [CLS] mug . kitchen table . [SEP] + padding to 10 tokens
+    offsets = np.array([[0, 0], [0, 3], [4, 5], [6, 13], [14, 19], [20, 21], [0, 0]])
+    spans = [(0, 0, 3), (1, 6, 19)]
+    probs = np.zeros((2, 10))
+    probs[0, [1, 3, 4]] = [0.9, 0.2, 0.4]
+    probs[1, [2, 4, 8]] = [0.99, 0.7, 0.95]  # '.' and padding belong to no class
+    out = class_scores(probs, offsets, spans)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, [[0.9, 0.4], [0.0, 0.7]])

@@ -103,3 +103,13 @@ def first_tensor(output: Any) -> Any:
     if pooled is None:
         raise ModelLoadError(f"unexpected feature output {type(output).__name__}")
     return pooled
+
+
+def to_device(inputs: Any, placement: Placement) -> dict[str, Any]:
+    """Processor outputs on the model's device; floating tensors in the model's dtype."""
+    return {
+        k: v.to(placement.device, placement.dtype)
+        if v.is_floating_point()
+        else v.to(placement.device)
+        for k, v in dict(inputs).items()
+    }

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.perception.base import BoxDetections, Image
-from dovsg.perception.hf.common import Placement, load, load_model
+from dovsg.perception.hf.common import Placement, load, load_model, to_device
 
 
 def empty_detections() -> BoxDetections:
@@ -27,6 +27,25 @@ def cxcywh_to_xyxy(boxes: NDArray[Any], width: float, height: float) -> NDArray[
     xyxy[:, 0::2] = xyxy[:, 0::2].clip(0, width)
     xyxy[:, 1::2] = xyxy[:, 1::2].clip(0, height)
     return xyxy.astype(np.float32)
+
+
+def class_scores(
+    token_probs: NDArray[Any], offsets: NDArray[Any], spans: list[tuple[int, int, int]]
+) -> NDArray[np.float32]:
+    """(queries, classes): each class's best token probability within its character span.
+
+    ``token_probs`` is (queries, tokens); ``offsets`` (tokens', 2) character ranges, with
+    specials and padding at (0, 0); tokens beyond ``offsets`` (padding to the model's text
+    length) belong to no class.
+    """
+    starts = np.array([cs for _, cs, _ in spans])
+    ends = np.array([ce for _, _, ce in spans])
+    n_tok = min(len(offsets), token_probs.shape[1])
+    s, e = offsets[:n_tok, 0:1], offsets[:n_tok, 1:2]
+    member = (e > s) & (s >= starts[None]) & (e <= ends[None])  # (tokens, classes)
+    masked = np.where(member[None], token_probs[:, :n_tok, None], -np.inf)
+    best = masked.max(axis=1)
+    return np.where(np.isfinite(best), best, 0.0).astype(np.float32)
 
 
 def _pil(image: Image) -> Any:
@@ -97,32 +116,14 @@ class GroundingDinoDetector:
         offsets = self.processor.tokenizer(texts, padding="longest", return_offsets_mapping=True)[
             "offset_mapping"
         ]
-        inputs = {
-            k: (
-                v.to(self.placement.device, self.placement.dtype)
-                if v.is_floating_point()
-                else v.to(self.placement.device)
-            )
-            for k, v in inputs.items()
-        }
+        inputs = to_device(inputs, self.placement)
         with torch.inference_mode():
             out = self.model(**inputs)
         probs = out.logits.float().sigmoid().cpu().numpy()  # (B, Q, max_text_len)
         pred = out.pred_boxes.float().cpu().numpy()  # (B, Q, 4) normalised cx, cy, w, h
         boxes, scores, labels = [], [], []
         for b, (_, spans) in enumerate(prompts):
-            # token -> class column map from character offsets (specials have (0, 0)).
-            token_class = np.full(probs.shape[2], -1)
-            for t, (s, e) in enumerate(offsets[b]):
-                if e > s:
-                    for col, (_, cs, ce) in enumerate(spans):
-                        if s >= cs and e <= ce:
-                            token_class[t] = col
-            per_class = np.full((probs.shape[1], len(spans)), 0.0, dtype=np.float32)
-            for col in range(len(spans)):
-                tokens = np.flatnonzero(token_class == col)
-                if tokens.size:
-                    per_class[:, col] = probs[b][:, tokens].max(axis=1)
+            per_class = class_scores(probs[b], np.asarray(offsets[b]), spans)
             best = per_class.argmax(axis=1)
             score = per_class[np.arange(len(best)), best]
             keep = score > max(self.box_threshold, self.text_threshold)
@@ -176,14 +177,7 @@ class Owlv2Detector:
             max_length=self.max_query_tokens,
             return_tensors="pt",
         )
-        inputs = {
-            k: (
-                v.to(self.placement.device, self.placement.dtype)
-                if v.is_floating_point()
-                else v.to(self.placement.device)
-            )
-            for k, v in inputs.items()
-        }
+        inputs = to_device(inputs, self.placement)
         with torch.inference_mode():
             out = self.model(**inputs)
         probs = out.logits[0].float().sigmoid().cpu().numpy()  # (patches, classes)
