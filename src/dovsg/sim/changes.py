@@ -428,15 +428,8 @@ def _new_object(ctx: Context) -> list[dict[str, Any]]:
                         visible_after=True,
                     )
                 ]
-        _remove_last(w)
+        w.remove_last_object()
     raise SimError("appearance: could not place a new object in view")
-
-
-def _remove_last(w: SimWorld) -> None:
-    o = w.spec.objects.pop()
-    inst = w.instances.pop()
-    w.p.removeBody(inst.uid, physicsClientId=w.client)
-    del w.uid_of[o.key]
 
 
 def apply_level(ctx: Context, level: str) -> list[dict[str, Any]]:

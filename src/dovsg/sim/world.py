@@ -61,6 +61,7 @@ class SimWorld:
         self.local_aabb: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
         self._textures: dict[str, int] = {}
         self._images: dict[str, NDArray[np.uint8]] = {}
+        self._lut: NDArray[np.int32] | None = None  # rebuilt when bodies come or go
         try:
             self._build()
         except Exception:
@@ -412,7 +413,17 @@ class SimWorld:
         """Append a new object (an Appearance change); it gets the next instance id."""
         self.spec.objects.append(o)
         self._build_object(o)
+        self._lut = None
         return self.instances[-1]
+
+    def remove_last_object(self) -> None:
+        """Undo :meth:`add_object` (a placement that did not work out)."""
+        o = self.spec.objects.pop()
+        inst = self.instances.pop()
+        self.p.removeBody(inst.uid, physicsClientId=self.client)
+        del self.uid_of[o.key]
+        self.local_aabb.pop(o.key, None)
+        self._lut = None
 
     def aabb(self, inst: Instance) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World AABB of an instance (a body: its base and unnamed links)."""
@@ -430,9 +441,10 @@ class SimWorld:
 
     def instance_lut(self) -> NDArray[np.int32]:
         """(bodies, links + 1) table: segmentation (uid, link) -> instance id (0: none)."""
-        n_links = (
-            max(self.p.getNumJoints(i.uid, physicsClientId=self.client) for i in self.instances) + 1
-        )
+        if self._lut is not None:
+            return self._lut
+        p, c = self.p, self.client
+        n_links = max(p.getNumJoints(i.uid, physicsClientId=c) for i in self.instances) + 1
         lut = np.zeros((max(i.uid for i in self.instances) + 1, n_links + 1), dtype=np.int32)
         for inst in self.instances:
             if inst.link < 0:
@@ -440,6 +452,7 @@ class SimWorld:
         for inst in self.instances:
             if inst.link >= 0:
                 lut[inst.uid, inst.link + 1] = inst.instance_id
+        self._lut = lut
         return lut
 
     def instance_records(self) -> dict[int, dict[str, Any]]:
