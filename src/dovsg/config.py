@@ -205,6 +205,9 @@ class GraphConfig:
     leaf_parts: list[str] = param(
         ["handle", "knob"], "ours", "parts that may belong to other parts and never parent anything"
     )
+    query_link_min_ratio: float = param(
+        0.9, "ours", "'A on B': a B candidate must score this share of the best B to count"
+    )
 
 
 @dataclass

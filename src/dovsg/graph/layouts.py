@@ -22,14 +22,16 @@ def box_voxels(
     voxel: float,
     *,
     open_top_shell: bool = False,
+    surface: bool = False,
     colour: tuple[float, float, float] = (0.5, 0.5, 0.5),
 ) -> VoxelSet:
-    """Voxels whose centres lie in [lo, hi); a shell keeps walls and bottom one voxel thick."""
+    """Voxels whose centres lie in [lo, hi); a shell keeps walls and bottom one voxel thick,
+    a surface all six faces (what a mapper sees of a closed box)."""
     lo_i = np.floor(np.asarray(lo) / voxel + 1e-6).astype(np.int64)
     hi_i = np.maximum(np.ceil(np.asarray(hi) / voxel - 1e-6).astype(np.int64), lo_i + 1)
     axes = [np.arange(a, b) for a, b in zip(lo_i, hi_i, strict=True)]
     ijk = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    if open_top_shell:
+    if open_top_shell or surface:
         wall = (
             (ijk[:, 0] == lo_i[0])
             | (ijk[:, 0] == hi_i[0] - 1)
@@ -37,6 +39,8 @@ def box_voxels(
             | (ijk[:, 1] == hi_i[1] - 1)
             | (ijk[:, 2] == lo_i[2])
         )
+        if surface:
+            wall |= ijk[:, 2] == hi_i[2] - 1
         ijk = ijk[wall]
     from dovsg.geometry.voxels import pack
 
@@ -80,14 +84,13 @@ def kitchen(
     L = Layout()
 
     def b(
-        lo: tuple[float, float, float], hi: tuple[float, float, float], shell: bool = False
+        lo: tuple[float, float, float],
+        hi: tuple[float, float, float],
+        shell: bool = False,
+        surface: bool = False,
     ) -> VoxelSet:
-        return box_voxels(
-            (lo[0] + ox, lo[1] + oy, lo[2]),
-            (hi[0] + ox, hi[1] + oy, hi[2]),
-            voxel,
-            open_top_shell=shell,
-        )
+        lo_w, hi_w = (lo[0] + ox, lo[1] + oy, lo[2]), (hi[0] + ox, hi[1] + oy, hi[2])
+        return box_voxels(lo_w, hi_w, voxel, open_top_shell=shell, surface=surface)
 
     p = prefix
     # table: top 0.70-0.74 on four legs
@@ -120,7 +123,7 @@ def kitchen(
     # a book resting in the basket is inside it
     L.add(p + "book", "book", b((1.7, 0.1, 0.06), (1.8, 0.25, 0.09)), p + "basket", Relation.INSIDE)
     # cabinet 0-0.8 m with an open drawer (a container part) and its handle
-    L.add(p + "cabinet", "cabinet", b((2.5, 0.0, 0.0), (3.1, 0.5, 0.8)))
+    L.add(p + "cabinet", "cabinet", b((2.5, 0.0, 0.0), (3.1, 0.5, 0.8), surface=True))
     drawer = b((2.55, 0.5, 0.4), (3.05, 0.9, 0.6), shell=True)
     L.add(p + "drawer", "drawer", drawer, p + "cabinet", Relation.BELONG, is_part=True)
     L.add(

@@ -1,0 +1,248 @@
+"""``dovsg bench relations``: relation quality and graph-building speed (issue 7, items 6-7).
+
+Three parts, each reported separately:
+
+- ``layouts``: procedural object layouts (:mod:`dovsg.graph.layouts`) whose relations are known
+  by construction, with random sub-voxel offsets and random objects left out;
+- ``gt_objects``: simulated rooms (:mod:`dovsg.sim`); each instance's voxels are its exact
+  ground-truth masks lifted with noise-free rendered depth along the hand-held scan path, and
+  the graph built on them is scored against the simulator's ground-truth graph. Instances no
+  view saw have no voxels; ``gt_objects`` scores the observed ones (an edge counts when its
+  child and parent were observed), ``gt_objects_all`` counts every unobserved one as a miss;
+- ``speed``: full build and local update on tiled layouts of 50 / 200 / 1000 objects.
+
+``mapped`` (graphs on the mapper's objects) and ``sga`` (local scene-graph accuracy after
+updates) need the mapping pipeline and the memory update; they are ``null`` until wired in.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any
+
+import numpy as np
+
+from dovsg.config import Config
+from dovsg.eval.benchio import markdown_table
+from dovsg.eval.relations import RELATIONS, pooled, relation_scores, wrong_edges
+from dovsg.graph import SceneGraph, build_graph, update_graph
+from dovsg.graph.layouts import Layout, kitchen
+from dovsg.graph.scene_graph import Node
+from dovsg.mapping.objects import MapObject
+from dovsg.types import Edge
+
+log = logging.getLogger(__name__)
+
+_DROPPABLE = ["mug", "pen", "rod", "lamp", "glass", "apple", "spoon", "cup", "book", "box"]
+
+
+def truth_graph(layout: Layout) -> SceneGraph:
+    nodes = {oid: Node(oid, o.label) for oid, o in layout.objects.items()}
+    edges = {oid: Edge(oid, p, r, "construction") for oid, (p, r) in layout.truth.items()}
+    return SceneGraph(nodes, edges)
+
+
+def random_layout(rng: np.random.Generator, voxel: float) -> Layout:
+    off = rng.uniform(0.0, voxel, size=2) + rng.integers(-50, 50, size=2) * voxel
+    layout = kitchen(voxel, origin=(float(off[0]), float(off[1])))
+    for name in rng.choice(_DROPPABLE, size=int(rng.integers(0, 4)), replace=False):
+        layout.objects.pop(str(name))
+        layout.truth.pop(str(name))
+    return layout
+
+
+def score_layouts(cfg: Config, n: int, seed: int) -> dict[str, Any]:
+    rng = np.random.default_rng(seed)
+    scores, errors = [], []
+    for _ in range(n):
+        layout = random_layout(rng, cfg.voxel.size_m)
+        pred = build_graph(layout.objects, cfg)
+        truth = truth_graph(layout)
+        scores.append(relation_scores(pred, truth))
+        errors += wrong_edges(pred, truth)
+    return {"scores": pooled(scores), "layouts": n, "errors": errors[:20]}
+
+
+def _sim_room(cfg: Config, room: str, seed: int, frames: int) -> dict[str, Any]:
+    from dovsg.eval.mapping_quality import ground_truth_instances
+    from dovsg.sim.gt_graph import ground_truth_graph
+    from dovsg.sim.render import render
+    from dovsg.sim.scan import generate_settled
+    from dovsg.sim.trajectory import handheld_trajectory, scan_intrinsics
+    from dovsg.types import RGBDFrame
+
+    t0 = time.perf_counter()
+    with generate_settled(room, seed, cfg) as world:
+        gt = SceneGraph.from_dict(ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio))
+        intr = scan_intrinsics(cfg.sim, None, None)
+        views = []
+        for i, pose in enumerate(handheld_trajectory(world.spec.room, frames, cfg.sim, seed)):
+            v = render(world, pose, intr, cfg.sim.near_m, cfg.sim.far_m)
+            views.append((RGBDFrame(v.rgb, v.depth, intr, pose, f"{i:06d}", i), v.instances))
+        records = world.instance_records()
+        gt_id = {i.instance_id: i.gt_id for i in world.instances}
+    truth = ground_truth_instances(views, records, cfg)
+    parts = {p.lower() for p in cfg.classes.parts}
+    objects = {
+        gt_id[t.instance]: MapObject(
+            gt_id[t.instance], t.label, t.voxels, is_part=t.label.lower() in parts
+        )
+        for t in truth
+        if t.instance in gt_id
+    }
+    pred = build_graph(objects, cfg)
+    observed = set(objects) | {"floor"}
+    gt_obs = SceneGraph(
+        {n: gt.nodes[n] for n in gt.nodes if n in observed},
+        {c: e for c, e in gt.edges.items() if c in observed and e.parent in observed},
+    )
+    s_obs = relation_scores(pred, gt_obs)
+    errs = wrong_edges(pred, gt_obs)
+    return {
+        "room": room,
+        "seed": seed,
+        "gt_nodes": len(gt),
+        "observed_nodes": len(objects),
+        "scores_observed": s_obs,
+        "scores_all": relation_scores(pred, gt),
+        "exact_match": not errs and len(gt_obs.edges) == len(pred.edges),
+        "errors": errs,
+        "seconds": round(time.perf_counter() - t0, 2),
+    }
+
+
+def score_sim(cfg: Config, rooms: int, seed: int, frames: int) -> dict[str, Any] | None:
+    try:
+        from dovsg.sim import ROOM_TYPES
+    except ImportError:
+        return None
+    out = []
+    for r in range(rooms):
+        room = ROOM_TYPES[r % len(ROOM_TYPES)]
+        log.info("relations bench: simulated %s (seed %d)", room, seed + r)
+        out.append(_sim_room(cfg, room, seed + r, frames))
+    return {
+        "observed": pooled([r["scores_observed"] for r in out]),
+        "all": pooled([r["scores_all"] for r in out]),
+        "room_exact_match": float(np.mean([r["exact_match"] for r in out])) if out else None,
+        "rooms": out,
+    }
+
+
+def tiled(n: int, voxel: float) -> dict[str, MapObject]:
+    """``n`` objects from kitchens laid out on a 4 m grid."""
+    objs: dict[str, MapObject] = {}
+    k = 0
+    while len(objs) < n:
+        layout = kitchen(voxel, origin=(4.0 * (k % 8), 4.0 * (k // 8)), prefix=f"k{k}_")
+        for oid, o in layout.objects.items():
+            if len(objs) < n:
+                objs[oid] = o
+        k += 1
+    return objs
+
+
+def measure_speed(
+    cfg: Config, sizes: list[int], seed: int, changes: int = 5
+) -> list[dict[str, Any]]:
+    rng = np.random.default_rng(seed)
+    voxel = 0.02  # 2 cm keeps 1000 objects within this machine's memory and time budget
+    rows = []
+    for n in sizes:
+        objs = tiled(n, voxel)
+        t = time.perf_counter()
+        graph = build_graph(objs, cfg)
+        full_s = time.perf_counter() - t
+        small = [i for i in objs if i.split("_", 1)[1] in ("mug", "cup", "pen", "apple", "glass")]
+        local, rebuild = [], []
+        for c in range(changes):
+            oid = str(rng.choice(small))
+            move = np.eye(4)
+            move[:2, 3] = rng.uniform(-0.08, 0.08, size=2)
+            old = objs[oid]
+            objs[oid] = MapObject(oid, old.label, old.voxels.transformed(move), is_part=old.is_part)
+            t = time.perf_counter()
+            graph = update_graph(graph, objs, [oid], cfg, version=c + 1)
+            local.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            full = build_graph(objs, cfg)
+            rebuild.append(time.perf_counter() - t)
+            if full.edge_set() != graph.edge_set():
+                raise AssertionError(f"local update differs from a rebuild at n={n}")
+        rows.append(
+            {
+                "objects": n,
+                "voxels": int(sum(len(o.voxels) for o in objs.values())),
+                "full_build_s": round(full_s, 4),
+                "local_update_s": round(float(np.median(local)), 4),
+                "rebuild_after_change_s": round(float(np.median(rebuild)), 4),
+                "speedup": round(float(np.median(rebuild) / max(np.median(local), 1e-9)), 1),
+            }
+        )
+        log.info("relations bench speed: %s", rows[-1])
+    return rows
+
+
+def _strip(scores: dict[str, dict[str, Any]] | None) -> dict[str, dict[str, Any]] | None:
+    if scores is None:
+        return None
+    return {
+        r: {"precision": scores[r]["precision"], "recall": scores[r]["recall"]} for r in RELATIONS
+    }
+
+
+def run_relations_bench(
+    cfg: Config, *, layouts: int, sim_rooms: int, sizes: list[int], seed: int, frames: int = 40
+) -> dict[str, Any]:
+    lay = score_layouts(cfg, layouts, seed)
+    sim = score_sim(cfg, sim_rooms, seed, frames) if sim_rooms > 0 else None
+    return {
+        "gt_objects": _strip(sim["observed"]) if sim else None,
+        "gt_objects_all": _strip(sim["all"]) if sim else None,
+        "mapped": None,
+        "sga": None,
+        "room_exact_match": {
+            "gt_objects": sim["room_exact_match"] if sim else None,
+            "mapped": None,
+        },
+        "layouts": {**_strip(lay["scores"]), "n": layouts, "errors": lay["errors"]},  # type: ignore[dict-item]
+        "detail": {"layouts": lay["scores"], "sim": sim},
+        "speed": measure_speed(cfg, sizes, seed),
+        "notes": {
+            "mapped": "pending: needs the mapping pipeline's objects on simulated scans",
+            "sga": "pending: needs the memory update (the update issue wires it in)",
+            "sim_frames": frames,
+        },
+    }
+
+
+def markdown(res: dict[str, Any]) -> str:
+    rows = []
+    for name in ("layouts", "gt_objects", "gt_objects_all", "mapped"):
+        block = res.get(name)
+        for rel in RELATIONS:
+            if block is None:
+                rows.append([name, rel, None, None])
+            else:
+                rows.append([name, rel, block[rel]["precision"], block[rel]["recall"]])
+    out = "# Scene-graph relations\n\n" + markdown_table(
+        ["objects", "relation", "precision", "recall"], rows
+    )
+    exact = res["room_exact_match"]["gt_objects"]
+    out += f"\nroom exact match (gt objects): {exact}; sga: {res['sga']}\n\n"
+    out += markdown_table(
+        ["objects", "voxels", "full build s", "local update s", "rebuild s", "speed-up"],
+        [
+            [
+                r["objects"],
+                r["voxels"],
+                r["full_build_s"],
+                r["local_update_s"],
+                r["rebuild_after_change_s"],
+                r["speedup"],
+            ]
+            for r in res["speed"]
+        ],
+    )
+    return out
