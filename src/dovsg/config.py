@@ -378,6 +378,39 @@ class SimConfig:
 
 
 @dataclass
+class RobotConfig:
+    """The robot (dovsg.robot) and the simulated mobile manipulator (dovsg.sim.sim_robot)."""
+
+    description: str = param("", "ours", "robot description file; empty: the shipped sim xArm6")
+    drift: bool = param(True, "issue 5", "odometry drifts from the truth (relocalisation matters)")
+    drift_translation_per_m: float = param(
+        0.03, "issue 5", "1-sigma wheel scale error: a few cm per metre driven"
+    )
+    drift_heading_deg_per_m: float = param(
+        1.5, "issue 5", "1-sigma heading creep, degrees per metre driven"
+    )
+    drift_turn_fraction: float = param(0.01, "ours", "1-sigma error of turns in place")
+    drift_systematic_share: float = param(
+        0.7, "ours", "share of the drift variance fixed per robot (calibration), rest per motion"
+    )
+    seed: int = param(0, "ours", "seeds the drift and the depth noise of observations")
+    path_step_m: float = param(0.02, "ours", "swept-footprint samples along a base path")
+    path_step_deg: float = param(5.0, "ours", "swept-footprint samples along a turn")
+    collision_margin_m: float = param(0.01, "ours", "closer than this to an obstacle: a hit")
+    velocity_dt_s: float = param(0.05, "ours", "integration step of velocity commands (20 Hz)")
+    arm_path_steps: int = param(12, "ours", "joint-space samples checked along an arm motion")
+    ik_iterations: int = param(200, "ours", "PyBullet IK iterations per attempt")
+    ik_attempts: int = param(6, "ours", "IK restarts from the reached configuration")
+    ik_position_tol_m: float = param(0.005, "ours", "reached TCP within this of the target")
+    ik_rotation_tol_deg: float = param(3.0, "ours", "reached TCP orientation within this")
+    gripper_close_steps: int = param(24, "ours", "finger increments while closing (contact test)")
+    grasp_contact_m: float = param(0.004, "ours", "a finger this close to an object touches it")
+    release_settle_steps: int = param(240, "ours", "physics steps after opening (1 s at 240 Hz)")
+    observation_width: int = param(0, "ours", "observation image width; 0: the description's")
+    observation_height: int = param(0, "ours", "observation image height; 0: the description's")
+
+
+@dataclass
 class Config:
     """Every parameter of dovsg; sections mirror the pipeline stages."""
 
@@ -396,6 +429,7 @@ class Config:
     grounding: GroundingConfig = field(default_factory=GroundingConfig)
     manipulation: ManipulationConfig = field(default_factory=ManipulationConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
 
     # ---- serialisation -------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
