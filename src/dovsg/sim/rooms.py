@@ -45,10 +45,17 @@ def _textures(rng: Rng) -> list[TextureSpec]:
 
     floor_kind = "wood" if rng.random() < 0.5 else "tiles"
     return [
-        TextureSpec("floor", floor_kind, seed(), [col((150, 110, 70)), col((210, 180, 140))], 512),
-        TextureSpec(
-            "wall", "plaster", seed(), [col((225, 222, 210), 15), col((180, 175, 165))], 512
-        ),
+        TextureSpec("floor", floor_kind, seed(), [col((150, 110, 70)), col((210, 180, 140))], 768),
+        *[
+            TextureSpec(
+                f"wall_{i}",
+                "plaster",
+                seed(),
+                [col((225, 222, 210), 15), col((150, 145, 135))],
+                1024,
+            )
+            for i in range(4)
+        ],
         TextureSpec("wood_a", "wood", seed(), [col((120, 80, 45)), col((200, 160, 110))]),
         TextureSpec("wood_b", "wood", seed(), [col((170, 150, 120)), col((235, 220, 195))]),
         TextureSpec("fabric_a", "fabric", seed(), [col((60, 70, 110)), col((140, 150, 190))]),
@@ -185,7 +192,7 @@ def _place_furniture(kind: str, room: RoomSpec, rng: Rng) -> list[FurnitureSpec]
             inside = (
                 fp[0] > bounds[0] and fp[1] < bounds[1] and fp[2] > bounds[2] and fp[3] < bounds[3]
             )
-            gap = 0.9 if item.place == "centre" else 0.05  # room for chairs / a robot
+            gap = 0.6 if item.place == "centre" else 0.05  # room for chairs
             if inside and not any(_overlaps(fp, _footprint(g), gap) for g in placed):
                 ok = True
                 break

@@ -129,7 +129,7 @@ class RoomSpec:
     wall_height: float = 2.6
     wall_thickness: float = 0.1
     floor_texture: str = "floor"
-    wall_texture: str = "wall"
+    wall_texture: str = "wall"  # wall i uses "wall_i" where the world defines it
 
 
 @dataclass

@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
+from PIL import Image as PILImage
 
 from dovsg.sim.spec import SimError, TextureSpec
 
@@ -18,14 +19,10 @@ Image = NDArray[np.uint8]
 
 
 def _value_noise(rng: np.random.Generator, size: int, cells: int) -> NDArray[np.float64]:
-    """Smooth noise in [0, 1]: a random grid upsampled bilinearly."""
-    grid = rng.random((cells + 1, cells + 1))
-    t = np.linspace(0.0, cells, size, endpoint=False)
-    i = t.astype(int)
-    f = t - i
-    f = f * f * (3 - 2 * f)  # smoothstep: no visible grid creases
-    rows = grid[i] * (1 - f)[:, None] + grid[i + 1] * f[:, None]
-    return rows[:, i] * (1 - f)[None, :] + rows[:, i + 1] * f[None, :]
+    """Smooth noise in about [0, 1]: a random grid upsampled bicubically (in C, by Pillow)."""
+    grid = rng.random((cells + 1, cells + 1)).astype(np.float32)
+    up = PILImage.fromarray(grid, mode="F").resize((size, size), PILImage.Resampling.BICUBIC)
+    return np.clip(np.asarray(up, dtype=np.float64), 0.0, 1.0)
 
 
 def _fractal(rng: np.random.Generator, size: int, octaves: int = 4) -> NDArray[np.float64]:
@@ -70,7 +67,7 @@ def _tiles(rng: np.random.Generator, size: int, colors: NDArray[np.float64]) -> 
 
 
 def _plaster(rng: np.random.Generator, size: int, colors: NDArray[np.float64]) -> Image:
-    img = _mix(colors, _fractal(rng, size, 5) * 0.5)
+    img = _mix(colors, _fractal(rng, size, 5) * 0.8)
     # a few framed pictures: strong corners at eye height for relocalisation
     for _ in range(int(rng.integers(3, 7))):
         w, h = rng.integers(size // 10, size // 4, size=2)

@@ -8,6 +8,8 @@ ground-truth masks) are assigned in spec order, so they are stable across reload
 
 from __future__ import annotations
 
+import atexit
+import json
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -20,8 +22,25 @@ from PIL import Image
 
 from dovsg.sim.kinematics import quat_to_matrix
 from dovsg.sim.objects import container_boxes, stave_yaws
-from dovsg.sim.spec import Box, FurnitureSpec, ObjectSpec, SimError, WorldSpec
+from dovsg.sim.spec import Box, FurnitureSpec, ObjectSpec, SimError, TextureSpec, WorldSpec
 from dovsg.sim.textures import render_texture
+
+_TEXTURE_DIR: Path | None = None
+_TEXTURE_FILES: dict[str, Path] = {}
+
+
+def _texture_file(spec: TextureSpec) -> Path:
+    """PNG of a texture, rendered once per process (worlds are rebuilt often: changes, trials)."""
+    global _TEXTURE_DIR
+    key = json.dumps([spec.kind, spec.seed, spec.colors, spec.size])
+    if key not in _TEXTURE_FILES or not _TEXTURE_FILES[key].is_file():
+        if _TEXTURE_DIR is None or not _TEXTURE_DIR.is_dir():
+            _TEXTURE_DIR = Path(tempfile.mkdtemp(prefix="dovsg-sim-tex-"))
+            atexit.register(shutil.rmtree, _TEXTURE_DIR, True)
+        path = _TEXTURE_DIR / f"{len(_TEXTURE_FILES):05d}.png"
+        Image.fromarray(render_texture(spec)).save(path, compress_level=0)  # speed, not size
+        _TEXTURE_FILES[key] = path
+    return _TEXTURE_FILES[key]
 
 
 def _pybullet() -> Any:
@@ -53,14 +72,12 @@ class SimWorld:
         self.p = _pybullet()
         self.spec = spec
         self.client: int = self.p.connect(self.p.DIRECT)
-        self._tex_dir = Path(tempfile.mkdtemp(prefix="dovsg-sim-tex-"))
         self.p.setGravity(0, 0, gravity, physicsClientId=self.client)
         self.instances: list[Instance] = []
         self.uid_of: dict[str, int] = {}
         self.link_of: dict[tuple[str, str], int] = {}
         self.local_aabb: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
         self._textures: dict[str, int] = {}
-        self._images: dict[str, NDArray[np.uint8]] = {}
         self._lut: NDArray[np.int32] | None = None  # rebuilt when bodies come or go
         try:
             self._build()
@@ -80,7 +97,6 @@ class SimWorld:
             if self.p.isConnected(physicsClientId=self.client):
                 self.p.disconnect(physicsClientId=self.client)
             self.client = -1
-        shutil.rmtree(self._tex_dir, ignore_errors=True)
 
     # ---- building ------------------------------------------------------------------------
     def _texture(self, name: str | None) -> int | None:
@@ -90,8 +106,7 @@ class SimWorld:
             spec = next((t for t in self.spec.textures if t.name == name), None)
             if spec is None:
                 raise SimError(f"world uses texture {name!r} but does not define it")
-            path = self._tex_dir / f"{name}.png"
-            Image.fromarray(render_texture(spec)).save(path)
+            path = _texture_file(spec)
             self._textures[name] = self.p.loadTexture(str(path), physicsClientId=self.client)
         return self._textures[name]
 
@@ -129,77 +144,8 @@ class SimWorld:
         )
         return col, vis
 
-    def _texture_tile(self, name: str, rows: int, cols: int, i: int, j: int) -> int:
-        """Texture of tile (i, j) of a rows x cols split of texture ``name`` (no repetition)."""
-        tile_key = f"{name}@{rows}x{cols}/{i},{j}"
-        if tile_key not in self._textures:
-            spec = next((t for t in self.spec.textures if t.name == name), None)
-            if spec is None:
-                raise SimError(f"world uses texture {name!r} but does not define it")
-            if name not in self._images:
-                self._images[name] = render_texture(spec)
-            big = self._images[name]
-            hs, ws = big.shape[0] // rows, big.shape[1] // cols
-            tile = big[i * hs : (i + 1) * hs, j * ws : (j + 1) * ws]
-            path = self._tex_dir / f"{name}-{rows}x{cols}-{i}-{j}.png"
-            Image.fromarray(np.ascontiguousarray(tile)).save(path)
-            self._textures[tile_key] = self.p.loadTexture(str(path), physicsClientId=self.client)
-        return self._textures[tile_key]
-
-    def _tiled_box(
-        self, center: list[float], half: list[float], texture: str, tile_m: float
-    ) -> int:
-        """A static box split into tiles <= tile_m wide, textured with one continuous image.
-
-        TinyRenderer interpolates depth affinely over a triangle, so one triangle spanning a
-        room gives millimetres of depth error; tiles keep every triangle small.
-        """
-        p, c = self.p, self.client
-        axes = [k for k in range(3) if half[k] * 2 > tile_m]
-        n = [max(1, int(np.ceil(2 * half[k] / tile_m))) if k in axes else 1 for k in range(3)]
-        thin = int(np.argmin(half))
-        cols_axis, rows_axis = {2: (0, 1), 1: (0, 2), 0: (1, 2)}[thin]
-        cells = [(a, b, cc) for a in range(n[0]) for b in range(n[1]) for cc in range(n[2])]
-        sub = [half[k] / n[k] for k in range(3)]
-        col_ids, vis_ids, positions = [], [], []
-        for cell in cells:
-            pos = [center[k] - half[k] + sub[k] * (2 * cell[k] + 1) for k in range(3)]
-            col_ids.append(p.createCollisionShape(p.GEOM_BOX, halfExtents=sub, physicsClientId=c))
-            vis_ids.append(
-                p.createVisualShape(
-                    p.GEOM_BOX, halfExtents=sub, rgbaColor=[1, 1, 1, 1], physicsClientId=c
-                )
-            )
-            positions.append(pos)
-        k = len(cells)
-        uid = p.createMultiBody(
-            0,
-            -1,
-            -1,
-            [0, 0, 0],
-            linkMasses=[0.0] * k,
-            linkCollisionShapeIndices=col_ids,
-            linkVisualShapeIndices=vis_ids,
-            linkPositions=positions,
-            linkOrientations=[[0, 0, 0, 1]] * k,
-            linkInertialFramePositions=[[0, 0, 0]] * k,
-            linkInertialFrameOrientations=[[0, 0, 0, 1]] * k,
-            linkParentIndices=[0] * k,
-            linkJointTypes=[p.JOINT_FIXED] * k,
-            linkJointAxis=[[0, 0, 1]] * k,
-            physicsClientId=c,
-        )
-        rows, cols = n[rows_axis], n[cols_axis]
-        for li, cell in enumerate(cells):
-            # image rows run against the tile's vertical (or y) axis
-            tex = self._texture_tile(
-                texture, rows, cols, rows - 1 - cell[rows_axis], cell[cols_axis]
-            )
-            p.changeVisualShape(uid, li, textureUniqueId=tex, physicsClientId=c)
-        return uid
-
     def _build(self) -> None:
-        room = self.spec.room
+        p, c, room = self.p, self.client, self.spec.room
         w, d, t, h = room.width, room.depth, room.wall_thickness, room.wall_height
         shell = [
             ("floor", "floor", [0, 0, -0.05], [w / 2 + t, d / 2 + t, 0.05], room.floor_texture)
@@ -212,13 +158,19 @@ class SimWorld:
                 (-w / 2 - t / 2, 0, t / 2, d / 2),
             ]
         ):
-            shell.append((f"wall_{i}", "wall", [cx, cy, h / 2], [hx, hy, h / 2], room.wall_texture))
+            own = f"{room.wall_texture}_{i}"  # one picture arrangement per wall: no aliasing
+            tex = own if any(t.name == own for t in self.spec.textures) else room.wall_texture
+            shell.append((f"wall_{i}", "wall", [cx, cy, h / 2], [hx, hy, h / 2], tex))
         for key, label, pos, half, tex in shell:
-            uid = self._tiled_box(pos, half, tex, 0.8)
-            self.uid_of[key] = uid
-            self._add_instance(
-                "floor" if key == "floor" else f"body:{uid}", label, key, "structure", uid, -1
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            vis = p.createVisualShape(
+                p.GEOM_BOX, halfExtents=half, rgbaColor=[1, 1, 1, 1], physicsClientId=c
             )
+            uid = p.createMultiBody(0, col, vis, basePosition=pos, physicsClientId=c)
+            self._apply_texture(uid, -1, tex, 1)
+            self.uid_of[key] = uid
+            gt_id = "floor" if key == "floor" else f"body:{uid}"
+            self._add_instance(gt_id, label, key, "structure", uid, -1)
         for f in self.spec.furniture:
             self._build_furniture(f)
         for o in self.spec.objects:
@@ -428,14 +380,11 @@ class SimWorld:
     def aabb(self, inst: Instance) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """World AABB of an instance (a body: its base and unnamed links)."""
         p, c = self.p, self.client
-        if inst.link >= 0 or inst.category == "object":
+        if inst.link >= 0 or inst.category in ("object", "structure"):
             lo, hi = p.getAABB(inst.uid, inst.link, physicsClientId=c)
             return np.asarray(lo), np.asarray(hi)
-        if inst.category == "structure":
-            links = list(range(p.getNumJoints(inst.uid, physicsClientId=c)))
-        else:
-            f = self.spec.furniture_by_key(inst.key)
-            links = [i for i, part in enumerate(f.parts) if part.label is None]
+        f = self.spec.furniture_by_key(inst.key)
+        links = [i for i, part in enumerate(f.parts) if part.label is None]
         boxes = [p.getAABB(inst.uid, i, physicsClientId=c) for i in links]
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
