@@ -11,9 +11,9 @@ from dovsg.config import Config
 from dovsg.io import open_dataset
 from dovsg.robot import Robot, RobotError, Waypoint
 from dovsg.sim.gt_graph import ground_truth_graph, parent_map
+from dovsg.sim.robot_demo import START, pick_and_place, pick_place_world
 from dovsg.sim.sim_robot import SimRobot, gripper_down_pose, observation_camera_poses
 from dovsg.sim.world import SimWorld
-from tests.robot.worlds import pick_place_world
 
 
 def small_cfg(drift: bool = True, noise: bool = True) -> Config:
@@ -53,34 +53,42 @@ def test_sim_robot_satisfies_the_protocol(world):
 
 def test_scripted_pick_and_place_moves_the_mug_into_the_tray(world):
     cfg = small_cfg()
-    robot = SimRobot(world, cfg=cfg, start=(-0.6, 0.0, 0.0))
-    assert robot.move_base([Waypoint(0.40, 0.0, 0.0)]).ok
-    lo, hi = box_of(world, "mug")
-    centre, top = (lo + hi) / 2, hi[2]
-    yaw = world_yaw_in_base(robot, 0.0)  # fingers close along world x: the handle is along y
-    above = in_base(robot, [centre[0], centre[1], top + 0.10])
-    assert robot.move_arm_pose(gripper_down_pose(above, yaw)).ok
-    grasp = in_base(robot, [centre[0], centre[1], top - 0.03])
-    assert robot.move_arm_pose(gripper_down_pose(grasp, yaw)).ok
-    np.testing.assert_allclose(robot.tcp_pose()[:3, 3], grasp, atol=cfg.robot.ik_position_tol_m)
-    assert robot.close_gripper() and robot.is_holding() and robot.held_object == "mug"
-    assert robot.move_arm_pose(gripper_down_pose(above, yaw)).ok
-    assert world.object_pose("mug")[2, 3] > lo[2] + 0.08  # lifted with the gripper
-    assert robot.move_arm_joints(robot.description.home_joints).ok
-    assert robot.move_base([Waypoint(0.0, 0.3), Waypoint(-0.2, 0.55, np.pi / 2)]).ok
-    tlo, thi = box_of(world, "tray")
-    tc = (tlo + thi) / 2
-    yaw = world_yaw_in_base(robot, 0.0)
-    assert robot.move_arm_pose(gripper_down_pose(in_base(robot, [*tc[:2], thi[2] + 0.15]), yaw)).ok
-    assert robot.move_arm_pose(gripper_down_pose(in_base(robot, [*tc[:2], thi[2] + 0.09]), yaw)).ok
-    robot.open_gripper()
+    robot = SimRobot(world, cfg=cfg, start=START)
+    start_mug = world.object_pose("mug")[:3, 3].copy()
+    report = pick_and_place(robot, world)
+    assert report.ok, report.failed_step()
+    names = [n for n, _ in report.steps]
+    assert names[:4] == ["drive to the object", "approach", "descend", "grasp"]
     assert not robot.is_holding()
     mug = world.object_pose("mug")[:3, 3]
+    tlo, thi = box_of(world, "tray")
+    assert np.linalg.norm(mug[:2] - start_mug[:2]) > 1.0
     assert tlo[0] < mug[0] < thi[0] and tlo[1] < mug[1] < thi[1]
-    assert abs(mug[2] - tlo[2]) < 0.03  # resting on the tray's bottom
+    assert abs(mug[2] - tlo[2]) < 0.03  # resting on the tray's bottom, not dropped beside it
     graph = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
     parent, relation = parent_map(graph)[world.instance_by_key("mug").gt_id]
     assert parent == world.instance_by_key("tray").gt_id and relation in ("on", "inside")
+    # the odometry drifted on the way (on by default) but stayed within a few centimetres
+    gap = np.linalg.norm(robot.base_pose()[:3, 3] - robot.true_base_pose()[:3, 3])
+    assert 0.0 < gap < 0.2
+
+
+def test_carried_object_follows_the_gripper(world):
+    robot = SimRobot(world, cfg=small_cfg(drift=False), start=(0.40, 0.0, 0.0))
+    lo, hi = box_of(world, "mug")
+    c = (lo + hi) / 2
+    above = in_base(robot, [c[0], c[1], hi[2] + 0.10])
+    assert robot.move_arm_pose(gripper_down_pose(above, 0.0)).ok
+    assert robot.move_arm_pose(gripper_down_pose(above - [0, 0, 0.13], 0.0)).ok
+    assert robot.close_gripper()
+    tcp_to_mug = np.linalg.inv(robot.true_base_pose() @ robot.tcp_pose()) @ world.object_pose("mug")
+    assert robot.move_arm_pose(gripper_down_pose(above, 0.0)).ok
+    assert robot.move_base([Waypoint(0.0, -0.5, -np.pi / 2)]).ok
+    now = np.linalg.inv(robot.true_base_pose() @ robot.tcp_pose()) @ world.object_pose("mug")
+    np.testing.assert_allclose(now, tcp_to_mug, atol=1e-4)
+    robot.step_physics(120)  # the constraint and the kinematic arm hold it under gravity
+    now = np.linalg.inv(robot.true_base_pose() @ robot.tcp_pose()) @ world.object_pose("mug")
+    np.testing.assert_allclose(now[:3, 3], tcp_to_mug[:3, 3], atol=0.005)
 
 
 def test_grasp_needs_the_object_between_the_fingers(world):

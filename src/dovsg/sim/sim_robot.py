@@ -159,8 +159,6 @@ class SimRobot:
             if info[2] != p.JOINT_FIXED:
                 self._movable.append(j)
                 self._limits[j] = (float(info[8]), float(info[9]))
-            # kinematic arm: no motors fighting resetJointState during physics steps
-            p.setJointMotorControl2(self.arm_uid, j, p.VELOCITY_CONTROL, force=0, physicsClientId=c)
 
         def lookup(table: dict[str, int], names: Sequence[str], what: str) -> list[int]:
             missing = [n for n in names if n not in table]
@@ -241,6 +239,18 @@ class SimRobot:
             p.resetJointState(self.arm_uid, j, float(v), 0.0, physicsClientId=c)
         for j in self._finger_j:
             p.resetJointState(self.arm_uid, j, self._fingers, 0.0, physicsClientId=c)
+        if joints is None:
+            # stiff position motors at the pose, so a world.settle() by someone else does not
+            # let the arm sag; our own physics steps reset the joints after every step anyway
+            targets = [*self._joints, *([self._fingers] * len(self._finger_j))]
+            p.setJointMotorControlArray(
+                self.arm_uid,
+                [*self._arm_j, *self._finger_j],
+                p.POSITION_CONTROL,
+                targetPositions=targets,
+                forces=[1e4] * len(targets),
+                physicsClientId=c,
+            )
         self._carry()
 
     def _carry(self) -> None:
@@ -275,6 +285,8 @@ class SimRobot:
 
     # ---- collisions --------------------------------------------------------------------
     def _instance_of(self, uid: int, link: int) -> Instance | None:
+        if len(self._by_uid) + len(self._by_link) < len(self.world.instances) - 1:
+            self._refresh_instances()  # objects were added to the world after the robot
         return self._by_link.get((uid, link)) or self._by_uid.get(uid)
 
     def _parts(self, arm_only: bool) -> list[tuple[str, int]]:
@@ -664,7 +676,7 @@ def _distance(motions: Sequence[Motion]) -> float:
     return float(sum(abs(m.amount) for m in motions if m.kind != "turn"))
 
 
-def gripper_down_pose(position: Sequence[float], yaw: float = 0.0) -> Pose:
+def gripper_down_pose(position: Sequence[float] | NDArray[np.float64], yaw: float = 0.0) -> Pose:
     """A TCP pose (base frame) pointing straight down, fingers closing along ``yaw``.
 
     The gripper's z (approach) is world -z; its y (finger travel) is at ``yaw`` in the base's
