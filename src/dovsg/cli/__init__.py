@@ -41,7 +41,15 @@ def _root(
 
 
 # Command modules register themselves on import.
-from dovsg.cli import config_cmd, demo_cmd, info_cmd, memory_cmd, models_cmd, plan_cmd, sim_cmd  # noqa: E402,F401
+from dovsg.cli import (  # noqa: E402,F401
+    config_cmd,
+    demo_cmd,
+    info_cmd,
+    memory_cmd,
+    models_cmd,
+    plan_cmd,
+    sim_cmd,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
