@@ -83,7 +83,9 @@ def bench_perception(
     json_out: Path = typer.Option(..., "--json", help="Output JSON (a .md table beside it)."),
     images: int = typer.Option(5, help="Timed images (plus one warm-up)."),
     models: str = typer.Option(
-        "auto", help="configured | tiny | auto (configured, else tiny random-weight models)."
+        "auto",
+        help="configured | tiny | full-random (published architectures, random weights) | "
+        "auto (configured, else tiny random-weight models).",
     ),
     frames: str = typer.Option(
         None, "--frames", help="Scan folder to take images from (default: the shared kitchen)."

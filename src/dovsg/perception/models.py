@@ -155,8 +155,9 @@ def bench_images(n: int, source: str | Path | None = None) -> tuple[list[Any], s
     return [f.rgb for f in frames], "synthetic room 640x480"
 
 
-def tiny_config(cfg: Config, folder: Path) -> Config:
-    """``cfg`` with every model replaced by a tiny random-weight one written into ``folder``."""
+def tiny_config(cfg: Config, folder: Path, *, full: bool = False) -> Config:
+    """``cfg`` with every model replaced by a random-weight one written into ``folder``
+    (tiny, or ``full``-size architectures)."""
     from dovsg.perception.taggers import read_vocabulary
     from dovsg.perception.tiny import build_tiny
 
@@ -167,7 +168,7 @@ def tiny_config(cfg: Config, folder: Path) -> Config:
         ("segmenter", p.segmenter),
         ("encoder", p.encoder),
     ):
-        out = build_tiny(family, folder / family, vocabulary=vocabulary)
+        out = build_tiny(family, folder / family, vocabulary=vocabulary, full=full)
         setattr(p, STAGE_MODELS[stage], str(out))
     if p.tagger == "ram":
         p.tagger = "zeroshot"
@@ -203,23 +204,23 @@ def bench_perception(
 def _bench(cfg: Config, images: int, models: str, source: str | Path | None) -> dict[str, Any]:
     from dovsg.perception.registry import build_pipeline
 
-    if models not in {"auto", "configured", "tiny"}:
-        raise DovsgError(f"--models must be auto, configured or tiny, not {models!r}")
+    if models not in {"auto", "configured", "tiny", "full-random"}:
+        raise DovsgError(f"--models must be auto, configured, tiny or full-random, not {models!r}")
     imgs, origin = bench_images(images + 1, source)
     with tempfile.TemporaryDirectory(prefix="dovsg-tiny-") as tmp:
         weights = "configured"
         load_error = None
         start = time.perf_counter()
         try:
-            if models == "tiny":
-                raise DovsgError("tiny models requested")
+            if models in {"tiny", "full-random"}:
+                raise DovsgError(f"{models} models requested")
             pipeline = build_pipeline(cfg)
         except DovsgError as exc:
             if models == "configured":
                 raise
-            load_error = None if models == "tiny" else str(exc)
-            weights = "tiny-random"
-            cfg = tiny_config(cfg, Path(tmp))
+            load_error = None if models in {"tiny", "full-random"} else str(exc)
+            weights = "full-size-random" if models == "full-random" else "tiny-random"
+            cfg = tiny_config(cfg, Path(tmp), full=models == "full-random")
             start = time.perf_counter()
             pipeline = build_pipeline(cfg)
         load_s = time.perf_counter() - start

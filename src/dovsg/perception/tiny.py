@@ -73,19 +73,20 @@ def _words(vocabulary: list[str]) -> list[str]:
     return sorted(words | {"a", "photo", "of", "the", "an"})
 
 
-def build_tiny(family: str, out: str | Path, *, vocabulary: list[str], seed: int = 0) -> Path:
-    """Write a tiny random-weight checkpoint (model + processor files) of ``family`` to ``out``."""
+def build_tiny(
+    family: str, out: str | Path, *, vocabulary: list[str], seed: int = 0, full: bool = False
+) -> Path:
+    """Write a random-weight checkpoint (model + processor files) of ``family`` to ``out``.
+
+    ``full`` uses the architecture of the published base checkpoints (transformers' default
+    configs: Grounding DINO-T, OWLv2-B/16 at 960 px, SAM ViT-B, SAM2 Hiera-T, CLIP ViT-B/32,
+    SigLIP B/16-224) instead of the tiny one: hundreds of MB, for timing real-size models.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _seed(seed)
-    builder = {
-        "grounding-dino": _grounding_dino,
-        "owlv2": _owlv2,
-        "sam": _sam,
-        "sam2": _sam2,
-        "clip": _clip,
-        "siglip": _siglip,
-    }.get(family)
+    builders = _FULL if full else _TINY
+    builder = builders.get(family)
     if builder is None:
         raise ValueError(f"unknown model family {family!r} (known: {', '.join(FAMILIES)})")
     builder(out, _words(vocabulary))
@@ -322,3 +323,96 @@ def _siglip(out: Path, words: list[str]) -> None:
     SiglipImageProcessor(size={"height": 32, "width": 32}).save_pretrained(out)
     tokenizer.model_max_length = 16
     tokenizer.save_pretrained(out)
+
+
+# ---- full-size architectures (random weights) ------------------------------------------------
+def _full_grounding_dino(out: Path, words: list[str]) -> None:
+    from transformers import (
+        GroundingDinoConfig,
+        GroundingDinoForObjectDetection,
+        GroundingDinoImageProcessor,
+        GroundingDinoProcessor,
+    )
+
+    tokenizer = _bert_tokenizer(out / "_vocab", words)
+    GroundingDinoForObjectDetection(GroundingDinoConfig()).eval().save_pretrained(out)
+    GroundingDinoProcessor(
+        image_processor=GroundingDinoImageProcessor(), tokenizer=tokenizer
+    ).save_pretrained(out)
+
+
+def _text_ids(tokenizer: Any) -> dict[str, Any]:
+    return {
+        "bos_token_id": tokenizer.bos_token_id,
+        "eos_token_id": tokenizer.eos_token_id,
+        "pad_token_id": tokenizer.pad_token_id,
+    }
+
+
+def _full_owlv2(out: Path, words: list[str]) -> None:
+    from transformers import (
+        Owlv2Config,
+        Owlv2ForObjectDetection,
+        Owlv2ImageProcessor,
+        Owlv2Processor,
+    )
+
+    tokenizer = _clip_tokenizer(out / "_vocab")
+    tokenizer.model_max_length = 16
+    config = Owlv2Config(text_config=_text_ids(tokenizer), vision_config={"image_size": 960})
+    Owlv2ForObjectDetection(config).eval().save_pretrained(out)
+    processor = Owlv2ImageProcessor(size={"height": 960, "width": 960})
+    Owlv2Processor(image_processor=processor, tokenizer=tokenizer).save_pretrained(out)
+
+
+def _full_sam(out: Path, words: list[str]) -> None:
+    from transformers import SamConfig, SamImageProcessor, SamModel, SamProcessor
+
+    SamModel(SamConfig()).eval().save_pretrained(out)
+    SamProcessor(image_processor=SamImageProcessor()).save_pretrained(out)
+
+
+def _full_sam2(out: Path, words: list[str]) -> None:
+    from transformers import Sam2Config, Sam2Model
+
+    Sam2Model(Sam2Config()).eval().save_pretrained(out)
+    (out / "preprocessor_config.json").write_text(
+        json.dumps({"size": {"height": 1024, "width": 1024}}), encoding="utf-8"
+    )
+
+
+def _full_clip(out: Path, words: list[str]) -> None:
+    from transformers import CLIPConfig, CLIPImageProcessor, CLIPModel, CLIPProcessor
+
+    tokenizer = _clip_tokenizer(out / "_vocab")
+    CLIPModel(CLIPConfig(text_config=_text_ids(tokenizer))).eval().save_pretrained(out)
+    CLIPProcessor(image_processor=CLIPImageProcessor(), tokenizer=tokenizer).save_pretrained(out)
+
+
+def _full_siglip(out: Path, words: list[str]) -> None:
+    from transformers import SiglipConfig, SiglipImageProcessor, SiglipModel
+
+    tokenizer = _wordlevel_tokenizer(out / "_vocab", words)
+    text = {"bos_token_id": 2, "eos_token_id": 2, "pad_token_id": 0}
+    SiglipModel(SiglipConfig(text_config=text)).eval().save_pretrained(out)
+    SiglipImageProcessor().save_pretrained(out)
+    tokenizer.model_max_length = 64
+    tokenizer.save_pretrained(out)
+
+
+_TINY = {
+    "grounding-dino": _grounding_dino,
+    "owlv2": _owlv2,
+    "sam": _sam,
+    "sam2": _sam2,
+    "clip": _clip,
+    "siglip": _siglip,
+}
+_FULL = {
+    "grounding-dino": _full_grounding_dino,
+    "owlv2": _full_owlv2,
+    "sam": _full_sam,
+    "sam2": _full_sam2,
+    "clip": _full_clip,
+    "siglip": _full_siglip,
+}
