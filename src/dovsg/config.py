@@ -246,7 +246,7 @@ class RelocConfig:
     pnp_iterations: int = param(500, "ours")
     icp_keyframes: int = param(3, "ours", "keyframes whose points form the ICP target")
     icp_query_pixel_stride: int = param(
-        2, "ours", "subsample query depth before voxelising; 1 cm voxels stay dense at >= 0.5 m"
+        0, "ours", "subsample query depth before voxelising; 0: pixel footprint <= finest voxel"
     )
     icp_max_source_points: int = param(
         10000, "ours", "random subset of the voxelised query per scale: ICP cost, same accuracy"

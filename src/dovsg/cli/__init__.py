@@ -48,6 +48,7 @@ from dovsg.cli import (  # noqa: E402,F401
     memory_cmd,
     models_cmd,
     plan_cmd,
+    reloc_cmd,
     sim_cmd,
 )
 

@@ -1,0 +1,1 @@
+"""Pose estimation: odometry for scans without poses and relocalisation into a stored map."""
