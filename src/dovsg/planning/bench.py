@@ -92,9 +92,10 @@ def trial_cases(folder: str | Path) -> list[Case]:
     cases = []
     for path in sorted(Path(folder).rglob("trial.json")):
         doc = json.loads(path.read_text(encoding="utf-8"))
+        rel = path.parent.relative_to(folder).parts
         cases.append(
             Case(
-                f"{path.parent.parent.parent.name}/{path.parent.name}",
+                "/".join(p for p in rel if p != "trials"),
                 SIMULATOR,
                 doc["instruction"],
                 validate_plan(doc["plan"]),
@@ -156,7 +157,7 @@ def evaluate(
     records = []
     start = clock()
     for case in cases:
-        if budget_s is not None and clock() - start > budget_s:
+        if budget_s is not None and records and clock() - start > budget_s:
             break
         t0 = clock()
         plan: Plan | None = None
@@ -231,8 +232,8 @@ def run_planner_benchmark(
         records: list[dict[str, Any]] = []
         try:
             for cases in sets.values():
-                # the budget is shared across sets; each set gets at least its first cases
-                remaining = None if budget is None else max(budget / len(sets), 1.0)
+                # the budget is shared across sets; each set gets at least its first case
+                remaining = None if budget is None else budget / len(sets)
                 records += evaluate(planner, cases, budget_s=remaining)
         except PlannerUnavailable as exc:
             accuracy[name], reasons[name] = None, str(exc)
