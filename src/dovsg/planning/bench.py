@@ -154,7 +154,7 @@ def evaluate(
     clock: Callable[[], float] = time.monotonic,
 ) -> list[dict[str, Any]]:
     """One record per case reached within the budget: plan, match, error, seconds."""
-    records = []
+    records: list[dict[str, Any]] = []
     start = clock()
     for case in cases:
         if budget_s is not None and records and clock() - start > budget_s:
