@@ -35,6 +35,19 @@ def _fractal(rng: np.random.Generator, size: int, octaves: int = 4) -> NDArray[n
     return out / total
 
 
+def _speckles(
+    rng: np.random.Generator, size: int, density: float, radius: int
+) -> NDArray[np.float64]:
+    """Random discs of random tone in [-1, 1] (0 elsewhere): corners and blobs for SIFT."""
+    from scipy.ndimage import grey_dilation
+
+    seeds = np.where(rng.random((size, size)) < density, rng.uniform(0.2, 1.0, (size, size)), 0.0)
+    sign = np.where(rng.random((size, size)) < 0.5, -1.0, 1.0)
+    yy, xx = np.mgrid[-radius : radius + 1, -radius : radius + 1]
+    disc = xx**2 + yy**2 <= radius**2
+    return np.asarray(grey_dilation(seeds, footprint=disc) * grey_dilation(sign, footprint=disc))
+
+
 def _mix(colors: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
     """Blend colour 0 -> colour 1 by t (H, W) in [0, 1]."""
     return colors[0] * (1 - t[..., None]) + colors[1] * t[..., None]
@@ -49,6 +62,7 @@ def _wood(rng: np.random.Generator, size: int, colors: NDArray[np.float64]) -> I
     planks = int(rng.integers(3, 7))
     edges = (np.arange(size) % (size // planks)) < 2
     img[edges, :] *= 0.55
+    img *= 1.0 + 0.3 * np.minimum(_speckles(rng, size, 0.0003, 3), 0.0)[..., None]  # knots
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
@@ -59,6 +73,7 @@ def _tiles(rng: np.random.Generator, size: int, colors: NDArray[np.float64]) -> 
     tone = rng.random((n, n))
     t = tone[idx[:, None], idx[None, :]] * 0.7 + 0.3 * _fractal(rng, size, 3)
     img = _mix(colors, t)
+    img *= 1.0 + 0.45 * _speckles(rng, size, 0.004, 2)[..., None]  # terrazzo chips
     pos = np.arange(size) % cell
     grout = (pos < 2) | (pos > cell - 2)
     img[grout, :] = 0.35 * colors[0]
@@ -68,6 +83,7 @@ def _tiles(rng: np.random.Generator, size: int, colors: NDArray[np.float64]) -> 
 
 def _plaster(rng: np.random.Generator, size: int, colors: NDArray[np.float64]) -> Image:
     img = _mix(colors, _fractal(rng, size, 5) * 0.8)
+    img *= 1.0 + 0.45 * _speckles(rng, size, 0.005, 2)[..., None]  # wallpaper motifs
     # a few framed pictures: strong corners at eye height for relocalisation
     for _ in range(int(rng.integers(3, 7))):
         w, h = rng.integers(size // 10, size // 4, size=2)
