@@ -184,6 +184,10 @@ class MappingConfig:
 class GraphConfig:
     floor_height_m: float = param(0.15, "release", "lowest point below this: on the floor")
     footprint_cover: float = param(0.6, "release", "share of XY footprint a supporter must cover")
+    lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
+    lift_edge_margin_px: int = param(
+        0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"
+    )
     max_support_gap_m: float = param(
         0.10, "ours", "a cup on a shelf is not 'on' the table 1 m below"
     )

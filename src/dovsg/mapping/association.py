@@ -1,0 +1,149 @@
+"""Association of a frame's detections with map objects (step 7 of the method).
+
+For detection i and map object j whose 3-D boxes intersect:
+
+- ``s_geo`` = share of the detection's voxels with a voxel of the object within one voxel
+  (Chebyshev, the 27-neighbourhood): a sorted-key lookup in the voxel hash, O(n log m) per
+  pair and no tree to build;
+- ``s_vis``, ``s_text`` = (cos + 1) / 2 of the unit features (the paper's normalisation);
+- ``s = w_g s_geo + w_v s_vis + w_t s_text`` (0.5 / 0.4 / 0.1).
+
+A feature missing on either side drops its term and the remaining weights are renormalised
+(ours: a back end without text features must not be punished by a constant 0). A part
+(handle, knob, ...) is never associated with a non-part or vice versa (ours: a handle lies
+entirely against its cabinet, so s_geo = 1 would otherwise glue it to the cabinet).
+
+Each detection joins its best-scoring object if s > delta_sim (0.75), else it starts a new
+object (greedy, many detections may join one object, as in the release).
+
+:func:`bruteforce_geometric` is the baseline the benchmark compares against: a k-d tree per
+map object, built for every query and asked for every object, as the release does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from dovsg.config import MappingConfig
+from dovsg.geometry.voxels import VoxelSet
+from dovsg.mapping.lifting import LiftedDetection
+from dovsg.mapping.objects import MapObject
+
+METHODS = ("hash", "kdtree")
+
+
+@dataclass
+class ObjectTable:
+    """Stacked extents and features of the map objects, in a fixed order."""
+
+    objects: list[MapObject]
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+
+    @classmethod
+    def build(
+        cls,
+        objects: Sequence[MapObject],
+        extents: Sequence[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    ) -> ObjectTable:
+        objs = list(objects)
+        if not objs:
+            return cls([], np.zeros((0, 3)), np.zeros((0, 3)))
+        return cls(
+            objs,
+            np.array([e[0] for e in extents], dtype=np.float64),
+            np.array([e[1] for e in extents], dtype=np.float64),
+        )
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+
+def feature_similarity(
+    a: NDArray[np.float32] | None, b: NDArray[np.float32] | None
+) -> float | None:
+    """(cos + 1) / 2 of two unit vectors; None when either is missing or shapes differ."""
+    if a is None or b is None or a.shape != b.shape:
+        return None
+    return float((np.dot(a, b) + 1.0) / 2.0)
+
+
+def combine(geo: float, vis: float | None, text: float | None, cfg: MappingConfig) -> float:
+    """The weighted score; missing terms drop out and the weights are renormalised."""
+    total = cfg.w_geometric * geo
+    weight = cfg.w_geometric
+    if vis is not None:
+        total += cfg.w_visual * vis
+        weight += cfg.w_visual
+    if text is not None:
+        total += cfg.w_text * text
+        weight += cfg.w_text
+    return total / weight if weight > 0 else 0.0
+
+
+def boxes_overlap(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], table: ObjectTable, margin: float
+) -> NDArray[np.int64]:
+    """Indices of the table's objects whose box intersects [lo - margin, hi + margin]."""
+    if not len(table):
+        return np.zeros(0, dtype=np.int64)
+    hit = np.all((table.lo <= hi + margin) & (table.hi >= lo - margin), axis=1)
+    return np.flatnonzero(hit)
+
+
+def hash_geometric(det: VoxelSet, obj: VoxelSet, radius: int) -> float:
+    """Share of ``det``'s voxels with a voxel of ``obj`` within ``radius`` voxels."""
+    if not len(det):
+        return 0.0
+    return float(det.has_neighbour(obj, radius).mean())
+
+
+def bruteforce_geometric(det: VoxelSet, obj: VoxelSet, radius: int) -> float:
+    """The same score with a k-d tree over the object's voxel centres (the baseline)."""
+    if not len(det) or not len(obj):
+        return 0.0
+    tree = cKDTree(obj.centres())
+    # Chebyshev distance <= radius voxels is exactly the (2r+1)^3 neighbourhood
+    d, _ = tree.query(det.centres(), k=1, p=np.inf, distance_upper_bound=(radius + 0.5) * det.size)
+    return float(np.isfinite(d).mean())
+
+
+def score_matrix(
+    dets: Sequence[LiftedDetection], table: ObjectTable, cfg: MappingConfig, method: str = "hash"
+) -> NDArray[np.float64]:
+    """(n_det, n_obj) association scores; -inf where boxes do not intersect or kinds differ."""
+    out = np.full((len(dets), len(table)), -np.inf)
+    if method not in METHODS:
+        raise ValueError(f"unknown association method {method!r}; known: {', '.join(METHODS)}")
+    margin = cfg.nn_radius_voxels * (dets[0].voxels.size if dets else 0.0)
+    for i, det in enumerate(dets):
+        if method == "hash":
+            cand = boxes_overlap(det.lo, det.hi, table, margin)
+        else:  # the baseline looks at every object
+            cand = np.arange(len(table))
+        for j in cand:
+            obj = table.objects[j]
+            if obj.is_part != det.is_part:
+                continue
+            if method == "hash":
+                geo = hash_geometric(det.voxels, obj.voxels, cfg.nn_radius_voxels)
+            else:
+                geo = bruteforce_geometric(det.voxels, obj.voxels, cfg.nn_radius_voxels)
+            vis = feature_similarity(det.visual_feature, obj.visual_feature)
+            text = feature_similarity(det.text_feature, obj.text_feature)
+            out[i, j] = combine(geo, vis, text, cfg)
+    return out
+
+
+def greedy_assign(scores: NDArray[np.float64], threshold: float) -> NDArray[np.int64]:
+    """Best object per detection if its score exceeds ``threshold``, else -1."""
+    if scores.shape[1] == 0:
+        return np.full(scores.shape[0], -1, dtype=np.int64)
+    best = scores.argmax(axis=1)
+    ok = scores[np.arange(scores.shape[0]), best] > threshold
+    return np.where(ok, best, -1).astype(np.int64)

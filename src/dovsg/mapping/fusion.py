@@ -1,0 +1,171 @@
+"""Fusion of detections into objects and the whole-map clean-ups (step 8 of the method).
+
+- :func:`fuse` adds a detection to an object: detection-count-weighted feature means
+  (renormalised), voxel union (colour and observation counts), score-weighted label votes.
+- :func:`denoise_object` keeps the largest adaptive-eps DBSCAN cluster of an object.
+- :func:`merge_similar` merges object pairs whose similarity exceeds 0.80. It runs in passes
+  until a pass merges nothing, so one failing pair never stops the loop (the release's loop
+  stopped at the first pair below the threshold).
+- :func:`resolve_ownership` gives every voxel claimed by several objects to the one that
+  observed it in most views (then the one with most detections). Parts take part too (ours):
+  the release let parts overlap their parent, but a handle's voxels must be the handle's for
+  grasping and for the ground truth, and the evidence rule keeps them with the handle.
+- :func:`filter_objects` drops objects under the voxel and detection minimums.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dovsg.config import MappingConfig
+from dovsg.mapping.association import combine, feature_similarity
+from dovsg.mapping.lifting import LiftedDetection, denoise_voxels, voxel_extent
+from dovsg.mapping.objects import MapObject, ObjectMap
+from dovsg.perception.base import normalise_rows
+
+
+def _weighted_mean(
+    a: NDArray[np.float32] | None, wa: float, b: NDArray[np.float32] | None, wb: float
+) -> NDArray[np.float32] | None:
+    if a is None or (b is not None and a.shape != b.shape):
+        return b
+    if b is None:
+        return a
+    return normalise_rows(a * wa + b * wb)
+
+
+def top_label(votes: dict[str, float], fallback: str) -> str:
+    """Arg-max of the votes; ties go to the alphabetically first name (deterministic)."""
+    if not votes:
+        return fallback
+    return min(votes, key=lambda k: (-votes[k], k))
+
+
+def new_object(oid: str, det: LiftedDetection) -> MapObject:
+    return MapObject(
+        id=oid,
+        label=det.label,
+        voxels=det.voxels,
+        visual_feature=det.visual_feature,
+        text_feature=det.text_feature,
+        n_detections=1,
+        label_votes={det.label: float(det.score)},
+        is_part=det.is_part,
+    )
+
+
+def fuse(obj: MapObject, det: LiftedDetection) -> None:
+    """Fold one detection into ``obj`` (in place)."""
+    n = obj.n_detections
+    obj.visual_feature = _weighted_mean(obj.visual_feature, n, det.visual_feature, 1)
+    obj.text_feature = _weighted_mean(obj.text_feature, n, det.text_feature, 1)
+    obj.voxels = obj.voxels.union(det.voxels)
+    obj.n_detections = n + 1
+    obj.label_votes[det.label] = obj.label_votes.get(det.label, 0.0) + float(det.score)
+    obj.label = top_label(obj.label_votes, obj.label)
+
+
+def absorb(keep: MapObject, other: MapObject) -> None:
+    """Merge ``other`` into ``keep`` (in place), weighting features by detection counts."""
+    na, nb = keep.n_detections, other.n_detections
+    keep.visual_feature = _weighted_mean(keep.visual_feature, na, other.visual_feature, nb)
+    keep.text_feature = _weighted_mean(keep.text_feature, na, other.text_feature, nb)
+    keep.voxels = keep.voxels.union(other.voxels)
+    keep.n_detections = na + nb
+    for k, v in other.label_votes.items():
+        keep.label_votes[k] = keep.label_votes.get(k, 0.0) + v
+    keep.label = top_label(keep.label_votes, keep.label)
+
+
+def denoise_object(obj: MapObject, cfg: MappingConfig) -> None:
+    obj.voxels = denoise_voxels(obj.voxels, cfg)
+
+
+def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
+    """Object-object similarity: the association score with a symmetric overlap."""
+    if a.is_part != b.is_part or not len(a.voxels) or not len(b.voxels):
+        return -np.inf
+    r = cfg.nn_radius_voxels
+    geo = max(
+        float(a.voxels.has_neighbour(b.voxels, r).mean()),
+        float(b.voxels.has_neighbour(a.voxels, r).mean()),
+    )
+    vis = feature_similarity(a.visual_feature, b.visual_feature)
+    text = feature_similarity(a.text_feature, b.text_feature)
+    return combine(geo, vis, text, cfg)
+
+
+def _overlapping_pairs(objs: list[MapObject], margin: float) -> list[tuple[int, int]]:
+    if len(objs) < 2:
+        return []
+    ext = [voxel_extent(o.voxels) for o in objs]
+    lo = np.array([e[0] for e in ext])
+    hi = np.array([e[1] for e in ext])
+    hit = np.all(
+        (lo[:, None, :] <= hi[None, :, :] + margin) & (hi[:, None, :] >= lo[None, :, :] - margin),
+        axis=2,
+    )
+    i, j = np.nonzero(np.triu(hit, k=1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))
+
+
+def merge_similar(omap: ObjectMap, cfg: MappingConfig) -> int:
+    """Merge pairs scoring > ``merge_threshold`` until none is left; returns merges done."""
+    merges = 0
+    while True:
+        objs = [o for o in omap if len(o.voxels)]
+        margin = cfg.nn_radius_voxels * (objs[0].voxels.size if objs else 0.0)
+        scored = [
+            (pair_score(objs[i], objs[j], cfg), i, j) for i, j in _overlapping_pairs(objs, margin)
+        ]
+        scored = [t for t in scored if t[0] > cfg.merge_threshold]
+        if not scored:
+            return merges
+        used: set[int] = set()
+        # best pairs first; each object merges at most once per pass, then scores are redone
+        for _, i, j in sorted(scored, key=lambda t: (-t[0], t[1], t[2])):
+            if i in used or j in used:
+                continue
+            a, b = objs[i], objs[j]
+            keep, gone = (a, b) if a.n_detections >= b.n_detections else (b, a)
+            absorb(keep, gone)
+            omap.remove(gone.id)
+            used.update((i, j))
+            merges += 1
+
+
+def resolve_ownership(omap: ObjectMap) -> int:
+    """One owner per voxel: the object that observed it most; returns voxels taken away."""
+    objs = [o for o in omap if len(o.voxels)]
+    if len(objs) < 2:
+        return 0
+    keys = np.concatenate([o.voxels.keys for o in objs])
+    owner = np.concatenate([np.full(len(o.voxels), i) for i, o in enumerate(objs)])
+    dets = np.concatenate([np.full(len(o.voxels), o.n_detections) for o in objs])
+    counts = np.concatenate([o.voxels.counts for o in objs])
+    # sort by key, then most observations of the voxel, then most detections, then order
+    order = np.lexsort((owner, -dets, -counts, keys))
+    k = keys[order]
+    first = np.concatenate(([True], k[1:] != k[:-1]))
+    losers = order[~first]
+    if losers.size == 0:
+        return 0
+    lose_mask = np.zeros(keys.shape[0], dtype=bool)
+    lose_mask[losers] = True
+    start = 0
+    for o in objs:
+        n = len(o.voxels)
+        m = lose_mask[start : start + n]
+        if m.any():
+            o.voxels = o.voxels.select(~m)
+        start += n
+    return int(losers.size)
+
+
+def filter_objects(omap: ObjectMap, min_voxels: int, min_detections: int) -> list[str]:
+    """Remove objects with fewer voxels or detections than the minimums; returns their ids."""
+    gone = [o.id for o in omap if len(o.voxels) < min_voxels or o.n_detections < min_detections]
+    for oid in gone:
+        omap.remove(oid)
+    return gone

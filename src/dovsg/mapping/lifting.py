@@ -1,0 +1,175 @@
+"""Lift one 2-D detection to a denoised 3-D voxel set (step 6 of the method).
+
+Masked pixels with valid depth become world points, the points become 1 cm voxels, and an
+adaptive-eps DBSCAN over the voxel centres keeps the largest cluster. eps is the 95th
+percentile, over voxels, of the distance to the 10th nearest neighbour, so the radius follows
+the sampling density (near surfaces are dense, far ones sparse) without a tuned constant.
+
+DBSCAN runs on voxel centres rather than raw pixels (ours): a 640x480 mask holds up to ~10^5
+points but only ~10^3-10^4 voxels, and the 1 cm grid is the resolution the map keeps anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from dovsg.config import MappingConfig
+from dovsg.geometry.camera import frame_points
+from dovsg.geometry.filters import depth_edge_mask
+from dovsg.geometry.voxels import VoxelSet
+from dovsg.types import RGBDFrame
+
+
+@dataclass
+class LiftedDetection:
+    """A detection in the world: its voxels, extent and the features it votes with."""
+
+    voxels: VoxelSet
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+    label: str
+    score: float
+    visual_feature: NDArray[np.float32] | None
+    text_feature: NDArray[np.float32] | None
+    is_part: bool = False
+
+    @classmethod
+    def of(
+        cls,
+        voxels: VoxelSet,
+        label: str,
+        score: float,
+        visual: NDArray[np.float32] | None,
+        text: NDArray[np.float32] | None,
+        is_part: bool = False,
+    ) -> LiftedDetection:
+        lo, hi = voxel_extent(voxels)
+        return cls(voxels, lo, hi, label, score, visual, text, is_part)
+
+
+def voxel_extent(voxels: VoxelSet) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(min, max) corners of the occupied space (centres padded by half a voxel)."""
+    lo, hi = voxels.bounds()
+    half = voxels.size / 2
+    return lo - half, hi + half
+
+
+def adaptive_eps(points: NDArray[Any], knn: int, percentile: float) -> float:
+    """The ``percentile`` of the distance of each point to its ``knn``-th nearest neighbour."""
+    pts = np.asarray(points, dtype=np.float64)
+    k = min(knn, pts.shape[0] - 1)
+    if k < 1:
+        return 0.0
+    dist, _ = cKDTree(pts).query(pts, k=k + 1)
+    return float(np.percentile(dist[:, k], percentile))
+
+
+def largest_dbscan_cluster(points: NDArray[Any], eps: float, min_samples: int) -> NDArray[np.bool_]:
+    """Membership (N,) bool of the largest DBSCAN cluster (all False when there is none).
+
+    Core points have >= ``min_samples`` points (themselves included) within ``eps``; clusters
+    are connected components of core points; border points join a neighbouring core's cluster.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    n = pts.shape[0]
+    keep = np.zeros(n, dtype=bool)
+    if n < min_samples or not eps > 0:
+        return keep
+    pairs = cKDTree(pts).query_pairs(eps, output_type="ndarray")
+    degree = np.bincount(pairs.reshape(-1), minlength=n) + 1
+    core = degree >= min_samples
+    if not core.any():
+        return keep
+    both = core[pairs[:, 0]] & core[pairs[:, 1]]
+    cp = pairs[both]
+    graph = coo_matrix((np.ones(cp.shape[0], np.int8), (cp[:, 0], cp[:, 1])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    label = np.where(core, comp, -1)
+    # border points: take the cluster of any core neighbour
+    a, b = pairs[:, 0], pairs[:, 1]
+    border_a = ~core[a] & core[b]
+    border_b = core[a] & ~core[b]
+    label[a[border_a]] = comp[b[border_a]]
+    label[b[border_b]] = comp[a[border_b]]
+    members = label[label >= 0]
+    best = np.bincount(members).argmax()
+    return label == best
+
+
+def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
+    """Keep the largest adaptive-eps DBSCAN cluster of a voxel set (empty if none)."""
+    if len(voxels) < cfg.dbscan_min_samples:
+        return VoxelSet.empty(voxels.size)
+    centres = voxels.centres()
+    eps = adaptive_eps(centres, cfg.dbscan_knn, cfg.dbscan_eps_percentile)
+    # on a regular grid the k-th neighbour distance can equal eps exactly; a hair more keeps
+    # query_pairs' "<= eps" test from depending on rounding
+    return voxels.select(largest_dbscan_cluster(centres, eps * (1 + 1e-6), cfg.dbscan_min_samples))
+
+
+def depth_edges(depth: NDArray[Any], jump_m: float, margin_px: int) -> NDArray[np.bool_]:
+    """Pixels within ``margin_px`` of a depth discontinuity larger than ``jump_m``.
+
+    A mask that bleeds a few pixels over an object's silhouette picks up the surface behind
+    (or in front of) it; those pixels sit next to a depth jump, so dropping this band before
+    lifting removes the halo without touching the object's interior.
+    """
+    edge = depth_edge_mask(np.nan_to_num(np.asarray(depth, np.float32), nan=0.0), jump_m)
+    if margin_px > 1 and edge.any():
+        k = np.ones((2 * margin_px - 1, 2 * margin_px - 1), np.uint8)
+        edge = cv2.dilate(edge.astype(np.uint8), k).astype(bool)
+    return edge
+
+
+def pixel_stride(
+    depth: NDArray[Any], focal: float, voxel_size: float, pixels_per_voxel: float
+) -> int:
+    """Largest pixel step that still puts ``pixels_per_voxel`` samples on a voxel edge at the
+    90th-percentile depth of ``depth`` (1 when pixels are coarser than that)."""
+    if depth.size == 0 or pixels_per_voxel <= 0:
+        return 1
+    far = float(np.percentile(depth, 90))
+    if not far > 0:
+        return 1
+    return int(max(1, min(8, np.floor(voxel_size * focal / (far * pixels_per_voxel)))))
+
+
+def mask_voxels(
+    frame: RGBDFrame,
+    mask: NDArray[np.bool_],
+    voxel_size: float,
+    depth_min: float,
+    depth_max: float,
+    pixels_per_voxel: float = 0.0,
+) -> VoxelSet:
+    """Voxels of the pixels of ``mask`` with depth in [depth_min, depth_max] (world frame).
+
+    With ``pixels_per_voxel > 0`` the mask is subsampled on a regular pixel grid wherever
+    pixels are much finer than voxels (:func:`pixel_stride`): the voxels stay the same, the
+    cost drops with the square of the stride.
+    """
+    if frame.pose is None:
+        raise ValueError(f"frame {frame.frame_id} has no pose; lifting needs camera-to-world")
+    intr = frame.intrinsics
+    stride = 1
+    if pixels_per_voxel > 0:
+        d = frame.depth[mask]
+        with np.errstate(invalid="ignore"):
+            d = d[np.isfinite(d) & (d >= depth_min) & (d <= depth_max)]
+        stride = pixel_stride(d, min(intr.fx, intr.fy), voxel_size, pixels_per_voxel)
+    pts, flat = frame_points(
+        frame.depth, intr, frame.pose, depth_min, depth_max, stride=stride, mask=mask
+    )
+    if pts.shape[0] == 0:
+        return VoxelSet.empty(voxel_size)
+    finite = np.isfinite(pts).all(axis=1)
+    colours = frame.rgb.reshape(-1, 3)[flat[finite]]
+    return VoxelSet.from_points(pts[finite], colours, size=voxel_size)

@@ -1,0 +1,91 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dovsg.config import MappingConfig
+from dovsg.geometry.voxels import VoxelSet
+from dovsg.mapping.association import (
+    ObjectTable,
+    bruteforce_geometric,
+    combine,
+    feature_similarity,
+    greedy_assign,
+    hash_geometric,
+    score_matrix,
+)
+from dovsg.mapping.lifting import LiftedDetection, voxel_extent
+from dovsg.mapping.objects import MapObject
+
+
+def _cube(lo: tuple[float, float, float], n: int = 6, size: float = 0.01) -> VoxelSet:
+    g = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return VoxelSet.from_points(np.asarray(lo) + (g + 0.5) * size, size=size)
+
+
+def _unit(v: list[float]) -> np.ndarray:
+    a = np.asarray(v, np.float32)
+    return a / np.linalg.norm(a)
+
+
+def _obj(
+    oid: str, vs: VoxelSet, vis: np.ndarray | None, text: np.ndarray | None, part: bool = False
+) -> MapObject:
+    return MapObject(oid, "thing", vs, vis, text, n_detections=3, is_part=part)
+
+
+def _table(objs: list[MapObject]) -> ObjectTable:
+    return ObjectTable.build(objs, [voxel_extent(o.voxels) for o in objs])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_hash_and_kdtree_geometric_scores_agree(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    a = VoxelSet.from_points(rng.uniform(0, 0.2, (400, 3)), size=0.01)
+    b = VoxelSet.from_points(rng.uniform(0.1, 0.3, (400, 3)), size=0.01)
+    for r in (1, 2):
+        h = hash_geometric(a, b, r)
+        k = bruteforce_geometric(a, b, r)
+        assert h == pytest.approx(k)
+    assert 0 < hash_geometric(a, b, 1) < 1
+    assert hash_geometric(a, a, 1) == 1.0
+    assert hash_geometric(VoxelSet.empty(0.01), a, 1) == 0.0
+
+
+def test_feature_similarity_and_renormalised_weights() -> None:
+    cfg = MappingConfig()
+    x, y = _unit([1, 0]), _unit([-1, 0])
+    assert feature_similarity(x, x) == pytest.approx(1.0)
+    assert feature_similarity(x, y) == pytest.approx(0.0)
+    assert feature_similarity(x, None) is None
+    assert feature_similarity(x, _unit([1, 0, 0])) is None
+    assert combine(1.0, 1.0, 1.0, cfg) == pytest.approx(1.0)
+    assert combine(1.0, 0.5, 0.0, cfg) == pytest.approx(0.5 + 0.2)
+    # no features: the geometric term alone decides
+    assert combine(0.8, None, None, cfg) == pytest.approx(0.8)
+    assert combine(1.0, 0.0, None, cfg) == pytest.approx(0.5 / 0.9)
+
+
+def test_score_matrix_candidates_and_parts() -> None:
+    cfg = MappingConfig()
+    v, t = _unit([1, 0, 0]), _unit([0, 1, 0])
+    near = _obj("o0", _cube((0, 0, 0)), v, t)
+    far = _obj("o1", _cube((1, 1, 1)), v, t)
+    part = _obj("o2", _cube((0, 0, 0)), v, t, part=True)
+    table = _table([near, far, part])
+    det = LiftedDetection.of(_cube((0.01, 0, 0)), "thing", 0.9, v, t)
+    for method in ("hash", "kdtree"):
+        s = score_matrix([det], table, cfg, method)
+        assert s.shape == (1, 3)
+        assert s[0, 0] == pytest.approx(1.0)  # every detection voxel touches o0
+        assert s[0, 2] == -np.inf  # a non-part never joins a part
+    assert score_matrix([det], table, cfg, "hash")[0, 1] == -np.inf  # boxes apart
+    assert score_matrix([det], table, cfg, "kdtree")[0, 1] == pytest.approx(0.5)  # geo 0
+    with pytest.raises(ValueError, match="unknown association"):
+        score_matrix([det], table, cfg, "faiss")
+
+
+def test_greedy_assign() -> None:
+    s = np.array([[0.9, 0.8], [0.7, 0.74], [-np.inf, 0.76]])
+    assert greedy_assign(s, 0.75).tolist() == [0, -1, 1]
+    assert greedy_assign(np.zeros((2, 0)), 0.75).tolist() == [-1, -1]

@@ -1,0 +1,125 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dovsg.config import MappingConfig
+from dovsg.geometry.voxels import VoxelSet
+from dovsg.mapping.fusion import (
+    filter_objects,
+    fuse,
+    merge_similar,
+    new_object,
+    pair_score,
+    resolve_ownership,
+    top_label,
+)
+from dovsg.mapping.lifting import LiftedDetection
+from dovsg.mapping.objects import MapObject, ObjectMap
+
+
+def _cube(lo: tuple[float, float, float], n: int = 6, size: float = 0.01) -> VoxelSet:
+    g = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return VoxelSet.from_points(np.asarray(lo) + (g + 0.5) * size, size=size)
+
+
+def _unit(v: list[float]) -> np.ndarray:
+    a = np.asarray(v, np.float32)
+    return a / np.linalg.norm(a)
+
+
+def test_fuse_weights_features_by_detection_count() -> None:
+    a, b = _unit([1, 0]), _unit([0, 1])
+    obj = new_object("o0", LiftedDetection.of(_cube((0, 0, 0)), "mug", 0.9, a, a))
+    obj.n_detections = 3
+    fuse(obj, LiftedDetection.of(_cube((0.03, 0, 0)), "cup", 0.5, b, b))
+    expected = _unit([3, 1])
+    assert np.allclose(obj.visual_feature, expected, atol=1e-6)
+    assert np.allclose(obj.text_feature, expected, atol=1e-6)
+    assert obj.n_detections == 4
+    assert obj.label == "mug" and obj.label_votes == pytest.approx({"mug": 0.9, "cup": 0.5})
+    # union: 6^3 + the 3 new x-slabs
+    assert len(obj.voxels) == 6 * 6 * 9
+    assert obj.voxels.counts.max() == 2
+
+
+def test_top_label_ties_are_deterministic() -> None:
+    assert top_label({"b": 1.0, "a": 1.0}, "x") == "a"
+    assert top_label({}, "x") == "x"
+
+
+def _map(*objs: MapObject) -> ObjectMap:
+    m = ObjectMap()
+    for o in objs:
+        m.add(o)
+    return m
+
+
+def test_merge_loop_continues_past_a_failing_pair() -> None:
+    cfg = MappingConfig()
+    f, g = _unit([1, 0, 0]), _unit([0, 1, 0])
+    # A, B identical (merge); B-C touch but differ (fail); C, D identical (merge)
+    a = MapObject("o0", "mug", _cube((0, 0, 0)), f, f, 5)
+    b = MapObject("o1", "mug", _cube((0, 0, 0)), f, f, 2)
+    c = MapObject("o2", "box", _cube((0.06, 0, 0)), g, g, 4)
+    d = MapObject("o3", "box", _cube((0.06, 0, 0)), g, g, 1)
+    assert pair_score(b, c, cfg) < cfg.merge_threshold
+    m = _map(a, b, c, d)
+    assert merge_similar(m, cfg) == 2
+    assert sorted(m.ids()) == ["o0", "o2"]
+    assert m["o0"].n_detections == 7 and m["o2"].n_detections == 5
+
+
+def test_merge_runs_until_nothing_changes() -> None:
+    cfg = MappingConfig()
+    f = _unit([1, 0])
+    # a chain: each neighbour pair overlaps fully in one direction
+    objs = [MapObject(f"o{i}", "shelf", _cube((0, 0, 0), n=6), f, f, 3) for i in range(5)]
+    m = _map(*objs)
+    assert merge_similar(m, cfg) == 4
+    assert len(m) == 1 and m.ids()[0] in {o.id for o in objs}
+    assert merge_similar(m, cfg) == 0
+
+
+def test_parts_do_not_merge_with_their_parent() -> None:
+    cfg = MappingConfig()
+    f = _unit([1, 0])
+    m = _map(
+        MapObject("o0", "cabinet", _cube((0, 0, 0), n=10), f, f, 9),
+        MapObject("o1", "handle", _cube((0.02, 0.02, 0.1), n=2), f, f, 4, is_part=True),
+    )
+    assert merge_similar(m, cfg) == 0
+    assert len(m) == 2
+
+
+def test_each_voxel_goes_to_the_object_that_saw_it_most() -> None:
+    shared = _cube((0, 0, 0), n=4)
+    seen_twice = VoxelSet.from_keys(shared.keys, counts=np.full(len(shared), 2), size=0.01)
+    table = MapObject("o0", "table", seen_twice.union(_cube((0.04, 0, 0), n=4)), n_detections=2)
+    mug = MapObject("o1", "mug", shared.union(_cube((0, 0.04, 0), n=4)), n_detections=9)
+    m = _map(table, mug)
+    assert resolve_ownership(m) == len(shared)
+    assert len(m["o0"].voxels) == 128 and len(m["o1"].voxels) == 64
+    assert not m["o1"].voxels.contains_keys(shared.keys).any()
+    assert resolve_ownership(m) == 0
+
+
+def test_ownership_ties_go_to_more_detections_and_include_parts() -> None:
+    shared = _cube((0, 0, 0), n=2)
+    drawer = MapObject(
+        "o0", "drawer", shared.union(_cube((0.02, 0, 0), n=2)), n_detections=3, is_part=True
+    )
+    handle = MapObject("o1", "handle", shared, n_detections=5, is_part=True)
+    m = _map(drawer, handle)
+    assert resolve_ownership(m) == len(shared)
+    assert len(m["o1"].voxels) == 8 and len(m["o0"].voxels) == 8
+
+
+def test_filter_objects() -> None:
+    m = _map(
+        MapObject("o0", "a", _cube((0, 0, 0), n=3), n_detections=3),
+        MapObject("o1", "b", _cube((0, 0, 0), n=2), n_detections=5),
+        MapObject("o2", "c", _cube((0, 0, 0), n=3), n_detections=2),
+    )
+    assert filter_objects(m, 10, 3) == ["o1", "o2"]
+    assert m.ids() == ["o0"]

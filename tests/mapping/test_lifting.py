@@ -1,0 +1,77 @@
+from __future__ import annotations
+
+import numpy as np
+
+from dovsg.config import MappingConfig
+from dovsg.fixtures import SOLIDS
+from dovsg.geometry.voxels import VoxelSet
+from dovsg.mapping.lifting import (
+    adaptive_eps,
+    denoise_voxels,
+    largest_dbscan_cluster,
+    mask_voxels,
+    pixel_stride,
+)
+
+
+def _blob(rng: np.random.Generator, centre: tuple[float, ...], n: int, sd: float) -> np.ndarray:
+    return rng.normal(centre, sd, size=(n, 3))
+
+
+def test_largest_cluster_is_the_big_blob() -> None:
+    rng = np.random.default_rng(0)
+    big = _blob(rng, (0, 0, 0), 300, 0.02)
+    small = _blob(rng, (1, 0, 0), 60, 0.02)
+    noise = rng.uniform(-3, 3, size=(5, 3)) + np.array([0, 5, 0])
+    pts = np.concatenate([big, small, noise])
+    keep = largest_dbscan_cluster(pts, eps=0.03, min_samples=10)
+    assert keep[:300].mean() > 0.95
+    assert not keep[300:].any()
+
+
+def test_no_cluster_when_too_few_points() -> None:
+    pts = np.zeros((5, 3))
+    assert not largest_dbscan_cluster(pts, eps=1.0, min_samples=10).any()
+    assert adaptive_eps(np.zeros((1, 3)), 10, 95) == 0.0
+
+
+def test_adaptive_eps_on_a_grid_is_the_tenth_neighbour_distance() -> None:
+    g = np.stack(np.meshgrid(np.arange(30), np.arange(30), indexing="ij"), -1).reshape(-1, 2)
+    pts = np.concatenate([g, np.zeros((g.shape[0], 1))], axis=1).astype(float)
+    # interior points: 4 at 1, 4 at sqrt(2), then 4 at 2 -> the 10th neighbour is at 2
+    eps = adaptive_eps(pts, 10, 50)
+    assert eps == np.float64(2.0)
+    assert 2.0 <= adaptive_eps(pts, 10, 95) <= 2.3
+
+
+def test_denoise_drops_a_detached_speck() -> None:
+    rng = np.random.default_rng(1)
+    sheet = np.stack(np.meshgrid(np.arange(40), np.arange(40), indexing="ij"), -1).reshape(-1, 2)
+    pts = np.concatenate([sheet * 0.01 + 0.005, np.full((sheet.shape[0], 1), 0.005)], axis=1)
+    speck = rng.uniform(0.5, 0.52, size=(6, 3))
+    vs = VoxelSet.from_points(np.concatenate([pts, speck]), size=0.01)
+    out = denoise_voxels(vs, MappingConfig())
+    assert len(out) == 1600
+    assert np.all(out.centres()[:, 0] < 0.4)
+    assert len(denoise_voxels(vs.select(np.arange(5)), MappingConfig())) == 0
+
+
+def test_pixel_stride() -> None:
+    assert pixel_stride(np.full(100, 1.0), 600.0, 0.01, 2.0) == 3
+    assert pixel_stride(np.full(100, 4.0), 600.0, 0.01, 2.0) == 1
+    assert pixel_stride(np.array([]), 600.0, 0.01, 2.0) == 1
+    assert pixel_stride(np.full(10, 0.1), 6000.0, 0.01, 2.0) == 8
+
+
+def test_mask_voxels_lie_on_the_object(synthetic) -> None:
+    frames, masks = synthetic
+    box = next(s for s in SOLIDS if s.name == "box")
+    frame, inst = frames[0], masks[0]
+    vs = mask_voxels(frame, inst == box.instance, 0.01, 0.1, 10.0)
+    assert len(vs) > 10
+    c = vs.centres()
+    assert np.all(c >= np.array(box.lo) - 0.02) and np.all(c <= np.array(box.hi) + 0.02)
+    # the voxel colour is the mean pixel colour, in [0, 1]
+    assert np.all((vs.colours >= 0) & (vs.colours <= 1))
+    empty = mask_voxels(frame, np.zeros_like(inst, bool), 0.01, 0.1, 10.0)
+    assert len(empty) == 0
