@@ -116,6 +116,9 @@ def test_segmenters_one_mask_per_box(tiny_models, image, family: str) -> None:  
     assert (one_by_one == masks).mean() > 0.99  # batching does not change the answer
     empty, empty_scores = seg.segment(image, np.zeros((0, 4), np.float32))
     assert empty.shape == (0, H, W) and empty_scores.shape == (0,)
+    seg.multimask = False  # the single-mask head
+    single, single_scores = seg.segment(image, BOXES)
+    assert single.shape == (3, H, W) and single_scores.shape == (3,)
 
 
 def test_sam2_preprocessing_without_its_processor(tiny_models) -> None:  # noqa: F811

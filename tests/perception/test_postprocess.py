@@ -275,3 +275,23 @@ def test_filter_segments_with_nothing_left() -> None:
         np.array([[0, 0, 8, 8.0]]), [0.1], np.ones((1, 8, 8)), [1.0], (8, 8, 3), PARAMS
     )
     assert weak.index.size == 0 and weak.masks.shape == (0, 8, 8)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(2, 10), st.integers(0, 10_000))
+def test_subtract_contained_matches_pairwise_reference(n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    h, w = 32, 40
+    xy = rng.integers(0, 30, (n, 2))
+    boxes = np.concatenate([xy, xy + rng.integers(2, 20, (n, 2))], axis=1).astype(np.float32)
+    boxes[0] = [0, 0, w, h]  # a big container makes containment likely
+    masks = rng.random((n, h, w)) < 0.5
+    out = subtract_contained(boxes, masks, 0.8, 0.7)
+    c = contained_pairs(boxes, 0.8, 0.7)
+    expect = masks.copy()
+    for i in range(n):
+        for j in range(n):
+            if c[i, j]:
+                expect[i] &= ~masks[j]  # always the original mask j, not an updated one
+    np.testing.assert_array_equal(out, expect)
+    assert out is not masks or not c.any()

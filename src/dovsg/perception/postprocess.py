@@ -175,18 +175,21 @@ def subtract_contained(
 ) -> NDArray[np.bool_]:
     """Remove each contained box's mask from its container's mask (a cup off the table).
 
-    One matrix product over flattened masks: pixel p leaves mask i when any j contained in i
-    covers p.
+    One matrix product over flattened masks, restricted to the containers and the contained:
+    pixel p leaves mask i when any j contained in i covers p.
     """
     n = len(masks)
     if n < 2:
         return masks
     c = contained_pairs(boxes, inner, outer)
-    if not c.any():
+    rows, cols = c.any(axis=1), c.any(axis=0)
+    if not rows.any():
         return masks
-    flat = masks.reshape(n, -1)
-    covered = (c.astype(np.float32) @ flat.astype(np.float32)) > 0
-    return (flat & ~covered).reshape(masks.shape)
+    flat = masks.reshape(n, -1).copy()
+    pairs = c[np.ix_(rows, cols)].astype(np.float32)
+    covered = (pairs @ flat[cols].astype(np.float32)) > 0
+    flat[rows] &= ~covered
+    return flat.reshape(masks.shape)
 
 
 @dataclass

@@ -48,14 +48,22 @@ def _owlv2(cfg: PerceptionConfig, placement: Any) -> Detector:
 def _sam(cfg: PerceptionConfig, placement: Any) -> Segmenter:
     from dovsg.perception.hf.segmenters import SamSegmenter
 
-    return SamSegmenter(cfg.segmenter_model, placement=placement, box_batch=cfg.segmenter_box_batch)
+    return SamSegmenter(
+        cfg.segmenter_model,
+        placement=placement,
+        box_batch=cfg.segmenter_box_batch,
+        multimask=cfg.sam_multimask > 1,
+    )
 
 
 def _sam2(cfg: PerceptionConfig, placement: Any) -> Segmenter:
     from dovsg.perception.hf.segmenters import Sam2Segmenter
 
     return Sam2Segmenter(
-        cfg.segmenter_model, placement=placement, box_batch=cfg.segmenter_box_batch
+        cfg.segmenter_model,
+        placement=placement,
+        box_batch=cfg.segmenter_box_batch,
+        multimask=cfg.sam_multimask > 1,
     )
 
 

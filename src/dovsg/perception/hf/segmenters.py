@@ -33,11 +33,14 @@ def _empty(height: int, width: int) -> tuple[NDArray[np.bool_], NDArray[np.float
 
 
 class SamSegmenter:
-    def __init__(self, model: str, *, placement: Placement, box_batch: int = 64) -> None:
+    def __init__(
+        self, model: str, *, placement: Placement, box_batch: int = 64, multimask: bool = True
+    ) -> None:
         from transformers import AutoProcessor, SamModel
 
         self.placement = placement
         self.box_batch = max(1, box_batch)
+        self.multimask = multimask  # False: the single-mask head (paper: best of 3)
         self.model = load_model(SamModel, model, "segmenter", placement, ("sam",))
         self.processor = load(AutoProcessor, model, "SAM processor")
 
@@ -62,7 +65,7 @@ class SamSegmenter:
                 out = self.model(
                     image_embeddings=embedding,
                     input_boxes=prompt_boxes[:, start : start + self.box_batch],
-                    multimask_output=True,
+                    multimask_output=self.multimask,
                 )
                 low, iou = best_of_multimask(
                     out.pred_masks[0].float().cpu().numpy(), out.iou_scores[0].float().cpu().numpy()
@@ -80,11 +83,14 @@ class SamSegmenter:
 class Sam2Segmenter:
     """SAM2 image predictor without ``Sam2Processor`` (see the module docstring)."""
 
-    def __init__(self, model: str, *, placement: Placement, box_batch: int = 64) -> None:
+    def __init__(
+        self, model: str, *, placement: Placement, box_batch: int = 64, multimask: bool = True
+    ) -> None:
         from transformers import Sam2Model
 
         self.placement = placement
         self.box_batch = max(1, box_batch)
+        self.multimask = multimask  # False: the single-mask head (paper: best of 3)
         self.model = load_model(Sam2Model, model, "segmenter", placement, ("sam2",))
         self.input_size, self.mean, self.std = self._preprocessing(model)
 
@@ -145,7 +151,7 @@ class Sam2Segmenter:
                 out = self.model(
                     image_embeddings=embedding,
                     input_boxes=prompt_boxes[:, start : start + self.box_batch],
-                    multimask_output=True,
+                    multimask_output=self.multimask,
                 )
                 iou = out.iou_scores[0].float()
                 best = iou.argmax(dim=1)
