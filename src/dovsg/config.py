@@ -411,6 +411,9 @@ class RobotConfig:
     ik_rotation_tol_deg: float = param(3.0, "ours", "reached TCP orientation within this")
     gripper_close_steps: int = param(24, "ours", "finger increments while closing (contact test)")
     grasp_contact_m: float = param(0.004, "ours", "a finger this close to an object touches it")
+    held_contact_m: float = param(
+        0.005, "ours", "a held object may press this deep into a surface (resting on it)"
+    )
     release_settle_steps: int = param(240, "ours", "physics steps after opening (1 s at 240 Hz)")
     observation_width: int = param(0, "ours", "observation image width; 0: the description's")
     observation_height: int = param(0, "ours", "observation image height; 0: the description's")

@@ -49,6 +49,7 @@ from dovsg.cli import (  # noqa: E402,F401
     models_cmd,
     plan_cmd,
     reloc_cmd,
+    robot_cmd,
     sim_cmd,
 )
 

@@ -27,8 +27,8 @@ TABLE_HEIGHT = 0.72
 # pybullet_data's mug is 8.8 cm wide, more than the xArm gripper opens (8.3 cm)
 MUG_SCALE = 0.8
 START = (-0.6, 0.0, 0.0)
-PICK_STOP = [Waypoint(0.40, 0.0, 0.0)]
-PLACE_STOPS = [Waypoint(0.0, 0.3), Waypoint(-0.2, 0.55, float(np.pi / 2))]
+PICK_STOP = [Waypoint(0.45, 0.0, 0.0)]
+PLACE_STOPS = [Waypoint(0.0, 0.3), Waypoint(-0.2, 0.64, float(np.pi / 2))]
 
 
 def pick_place_world() -> WorldSpec:
@@ -109,7 +109,7 @@ def pick_and_place(
     pick_stop: list[Waypoint] = PICK_STOP,
     place_stops: list[Waypoint] = PLACE_STOPS,
     *,
-    approach_m: float = 0.10,
+    approach_m: float = 0.08,
     grasp_depth_m: float = 0.03,
     release_above_m: float = 0.09,
 ) -> ScriptReport:
@@ -139,7 +139,7 @@ def pick_and_place(
     lo, hi = world.aabb(world.instance_by_key(container))
     c = (lo + hi) / 2
     yaw = _base_yaw(robot, 0.0)
-    over = gripper_down_pose(_in_base(robot, [c[0], c[1], hi[2] + approach_m + 0.06]), yaw)
+    over = gripper_down_pose(_in_base(robot, [c[0], c[1], hi[2] + approach_m + 0.04]), yaw)
     low = gripper_down_pose(_in_base(robot, [c[0], c[1], hi[2] + release_above_m]), yaw)
     for name, result in (
         ("over the container", lambda: robot.move_arm_pose(over)),

@@ -320,6 +320,10 @@ class SimRobot:
                     continue
                 pts = p.getClosestPoints(uid, other, margin, physicsClientId=c)
                 for pt in pts or []:
+                    # a held object may rest on a surface (grasped there, being put down);
+                    # only pressing into it counts
+                    if part == "held object" and pt[8] > -self.cfg.robot.held_contact_m:
+                        continue
                     hit = self._instance_of(other, pt[4]) or inst
                     return Collision(hit.label, hit.gt_id, tuple(float(v) for v in pt[6]), part)  # type: ignore[arg-type]
         return None
