@@ -8,7 +8,11 @@ import pytest
 
 from dovsg.io import open_dataset
 from dovsg.sim.changes import apply_change
+from dovsg.sim.render import render
+from dovsg.sim.scan import load_world
 from dovsg.sim.spec import SimError
+from dovsg.sim.world import SimWorld
+from dovsg.types import Intrinsics
 
 
 def _state(path):
@@ -43,6 +47,28 @@ def _apply(run, level, seed, cfg):
     return folder, entries, moved, added, changed_joints
 
 
+def _pixels_from_scan_frames(run, world_path, gt_id, frames, sim_cfg):
+    """Pixels of instance ``gt_id`` in the given scan frames, rendered in world ``world_path``."""
+    index = json.loads((run / "scan.json").read_text())
+    intr = Intrinsics.from_dict(index["intrinsics"])
+    with SimWorld(load_world(world_path)) as world:
+        inst = next(i for i in world.instances if i.gt_id == gt_id)
+        out = []
+        for f in frames:
+            pose = np.asarray(index["frames"][f]["camera_to_world"])
+            view = render(world, pose, intr, sim_cfg.sim.near_m, sim_cfg.sim.far_m)
+            out.append(int((view.instances == inst.instance_id).sum()))
+        return out
+
+
+def _best_frames(run, key, k):
+    instances = json.loads((run / "gt" / "instances.json").read_text())["instances"]
+    iid = next(i for i, v in instances.items() if v["key"] == key)
+    vis = json.loads((run / "gt" / "visibility.json").read_text())
+    px = vis["pixels"][iid]
+    return [int(f) for f, _ in sorted(px.items(), key=lambda kv: -kv[1])[:k]], vis["min_pixels"]
+
+
 def _check_observations(folder):
     info = json.loads((folder / "info.json").read_text())
     assert info["observations"]
@@ -62,6 +88,9 @@ def test_minor_moves_one_object_a_little_on_the_same_support(run, sim_cfg):
     assert e["old_parent"] == e["new_parent"] and e["old_relation"] == "on"
     shift = np.hypot(*(np.asarray(e["new_pose"])[:2, 3] - np.asarray(e["old_pose"])[:2, 3]))
     assert sim_cfg.sim.minor_min_m <= shift <= sim_cfg.sim.minor_max_m
+    frames, min_px = _best_frames(run, e["key"], 1)
+    (after,) = _pixels_from_scan_frames(run, folder / "world.json", e["object"], frames, sim_cfg)
+    assert after >= min_px  # still visible from the viewpoint that saw it best
     _check_observations(folder)
 
 
@@ -73,6 +102,10 @@ def test_positional_moves_one_object_far_to_another_support(run, sim_cfg):
     assert e["old_parent"] != e["new_parent"]
     shift = np.hypot(*(np.asarray(e["new_pose"])[:2, 3] - np.asarray(e["old_pose"])[:2, 3]))
     assert shift >= sim_cfg.sim.positional_min_m
+    frames, min_px = _best_frames(run, e["key"], 3)
+    before = _pixels_from_scan_frames(run, run / "gt" / "world.json", e["object"], frames, sim_cfg)
+    after = _pixels_from_scan_frames(run, folder / "world.json", e["object"], frames, sim_cfg)
+    assert max(before) >= min_px and max(after) < min_px  # gone from where it was seen
     graph = json.loads((folder / "scene_graph.json").read_text())
     assert {"child": e["object"], "parent": e["new_parent"]}.items() <= next(
         x for x in graph["edges"] if x["child"] == e["object"]

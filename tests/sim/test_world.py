@@ -56,6 +56,8 @@ def test_rooms_have_furniture_objects_and_articulated_parts():
         assert any(
             bool(o.on) and ("drawer" in o.on or o.on.endswith("carcass")) for o in spec.objects
         )
+        large = generate_room(kind, 0, cfg, area_m2=cfg.max_area_m2)  # efficiency benchmark size
+        assert large.room.width * large.room.depth == pytest.approx(cfg.max_area_m2, rel=1e-3)
     with pytest.raises(SimError, match="unknown room type"):
         generate_room("garage", 0, cfg)
     with pytest.raises(SimError, match="outside"):
