@@ -11,6 +11,13 @@ from dovsg.cli import main
 from tests.io.makers import write_7scenes
 from tests.perception.hf_fixtures import tiny_models  # noqa: F401
 
+# Hub ids that do not exist: where the tests run with internet, nothing gets downloaded.
+MISSING = [
+    "--set", "perception.detector_model=dovsg-test/no-such-detector",
+    "--set", "perception.encoder_model=dovsg-test/no-such-encoder",
+    "--set", "perception.segmenter_model=dovsg-test/no-such-segmenter",
+]  # fmt: skip
+
 
 def run(capsys, *argv):  # type: ignore[no-untyped-def]
     rc = main(list(argv))
@@ -59,13 +66,14 @@ def test_models_check_reports_what_does_not_load(capsys, tmp_path) -> None:
     assert rows["detector"]["model"] == "IDEA-Research/grounding-dino-tiny"
     assert rows["detector"]["kind"] == "hub" and "loads" not in rows["detector"]
     assert rows["segmenter"]["kind"] == "folder" and rows["segmenter"]["present"] is False
-    rc, out, err = run(capsys, "--set", f"perception.segmenter_model={tmp_path / 'nope'}",
+    rc, out, err = run(capsys, *MISSING, "--set", f"perception.segmenter_model={tmp_path / 'nope'}",
                        "models", "check", "--json")  # fmt: skip
     assert rc == 1 and "Traceback" not in err
     rows = {r["stage"]: r for r in json.loads(out)["stages"]}
     assert rows["segmenter"]["loads"] is False
     assert "folder does not exist" in rows["segmenter"]["error"]
-    assert rows["encoder"]["loads"] is False and "CLIP-ViT-H-14" in rows["encoder"]["error"]
+    assert rows["encoder"]["loads"] is False and "no-such-encoder" in rows["encoder"]["error"]
+    assert rows["detector"]["loads"] is False and "cannot load" in rows["detector"]["error"]
     assert "needs the encoder" in rows["tagger"]["error"]
     rc, out, err = run(capsys, "--set", "perception.detector=yolo", "models", "check")
     assert rc == 2 and "unknown back end 'yolo'" in err
@@ -73,9 +81,9 @@ def test_models_check_reports_what_does_not_load(capsys, tmp_path) -> None:
 
 def test_models_download_fails_clearly_offline(capsys, tmp_path) -> None:
     target = tmp_path / "weights"
-    rc, out, err = run(capsys, "models", "download", "detector", "--to", str(target))
+    rc, out, err = run(capsys, *MISSING, "models", "download", "detector", "--to", str(target))
     assert rc == 2 and out == "" and "Traceback" not in err
-    assert "cannot download 'IDEA-Research/grounding-dino-tiny'" in err
+    assert "cannot download 'dovsg-test/no-such-detector'" in err
     assert "perception.detector_model=DIR" in err
     assert not target.exists()  # nothing half-made left behind
     rc, _, err = run(capsys, "models", "download", str(tmp_path), "--to", str(target))
@@ -100,7 +108,7 @@ def test_bench_perception_tiny(capsys, tmp_path, synthetic, tiny_models) -> None
     assert {"machine", "config"} <= set(doc)
     assert "seconds per image" in out_json.with_suffix(".md").read_text()
     rc, _, err = run(
-        capsys, "bench", "perception", "--json", str(out_json), "--models", "configured",
+        capsys, *MISSING, "bench", "perception", "--json", str(out_json), "--models", "configured",
         "--frames", str(scan),
     )  # fmt: skip
     assert rc == 2 and "cannot load" in err
