@@ -90,11 +90,12 @@ class Mapper:
         self._floor_like = set(config.classes.floor_like)
 
     # ---- bookkeeping ------------------------------------------------------------------
-    def _warn(self, reason: str, report: FrameReport, detail: str) -> None:
+    def _warn(self, reason: str, report: FrameReport, detail: str, detections: int = 1) -> None:
+        """Count one skipped input (a frame skips all its ``detections``)."""
         if not self.warnings[reason]:
             log.warning("skipped (%s): %s; further cases are only counted", reason, detail)
         self.warnings[reason] += 1
-        report.skipped[reason] += 1
+        report.skipped[reason] += detections
 
     def _extent(self, obj: MapObject) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         ext = self._extents.get(obj.id)
@@ -114,14 +115,16 @@ class Mapper:
         """Validate and lift a frame's detections (no map change)."""
         report = FrameReport(detections=len(detections))
         if frame.pose is None or not np.all(np.isfinite(frame.pose)):
-            self._warn("frame without pose", report, f"frame {frame.frame_id}")
+            self._warn("frame without pose", report, f"frame {frame.frame_id}", len(detections))
             return [], report
         scan = self.config.scan
         depth = frame.depth
         with np.errstate(invalid="ignore"):
             valid = np.isfinite(depth) & (depth >= scan.depth_min_m) & (depth <= scan.depth_max_m)
         if not valid.any():
-            self._warn("frame without valid depth", report, f"frame {frame.frame_id}")
+            self._warn(
+                "frame without valid depth", report, f"frame {frame.frame_id}", len(detections)
+            )
             return [], report
         usable = valid & ~frame.excluded_mask
         if self.cfg.lift_edge_margin_px > 0:
