@@ -77,6 +77,10 @@ PUT_VERBS = frozenset(
     }
 )  # fmt: skip
 MOVE_VERBS = frozenset({"carry", "transfer", "deliver", "transport", "send"})
+# Verbs whose target can be a stop on the way: "take the mug to the kitchen and put it in
+# the sink" is one move to the sink in the kitchen; "put the cup on the table and then on the
+# shelf" is two.
+CARRY_VERBS = MOVE_VERBS | {"take", "bring", "get", "fetch", "move"}
 GO_VERBS = frozenset(
     {"go", "head", "walk", "navigate", "drive", "travel", "proceed", "come", "approach", "visit",
      "find", "locate", "look", "search"}
@@ -111,7 +115,7 @@ STATIC_PREPS: tuple[tuple[str, ...], ...] = (
     ("in", "front", "of"), ("next", "to"), ("close", "to"), ("on",), ("in",), ("inside",),
     ("at",), ("near",), ("beside",), ("by",), ("under",), ("underneath",), ("beneath",),
     ("behind",), ("above",), ("below",), ("within",), ("over",), ("upon",), ("among",),
-    ("between",),
+    ("between",), ("outside", "of"), ("outside",), ("across", "from"), ("opposite",),
 )  # fmt: skip
 # Source: where the object comes from, for every verb.
 SOURCE_PREPS: tuple[tuple[str, ...], ...] = (
@@ -135,7 +139,7 @@ RELATIVE_WORDS = frozenset(
 
 DETERMINERS = frozenset(
     {"the", "a", "an", "my", "your", "our", "his", "her", "their", "its", "this", "that",
-     "these", "those", "some", "any"}
+     "these", "those", "some", "any", "both", "all"}
 )  # fmt: skip
 SINGULAR_PRONOUNS: tuple[tuple[str, ...], ...] = (
     ("this", "one"),

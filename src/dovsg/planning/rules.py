@@ -239,14 +239,20 @@ def _object(tokens: Sequence[str]) -> tuple[str | None, str | None]:
     return (name, None) if name else (None, "implicit")
 
 
-def _locations(args: _Args, frame: str) -> tuple[str | None, str | None]:
-    """(source, target) of a clause from its location phrases."""
+def _locations(args: _Args, frame: str, held: bool) -> tuple[str | None, str | None]:
+    """(source, target) of a clause from its location phrases.
+
+    ``held``: the object is a pronoun or omitted, so it is in the gripper and a static phrase
+    describes the target ("put it on the counter next to the kettle"), not a source.
+    """
     dest: str | None = None
     src: str | None = None
     named: list[tuple[str, str | None, bool]] = []
     for kind, toks in args.pps:
         person = bool(toks) and all(t in lx.PERSON_WORDS for t in toks)
-        named.append((kind, _name(toks), person))
+        name = _name(toks)
+        if name is not None or person:  # "from under the bed": the empty "from" goes
+            named.append((kind, name, person))
     directional = [n for n in named if n[0] == "directional"]
     static = [n for n in named if n[0] == "static"]
     sources = [n for n in named if n[0] == "source"]
@@ -254,7 +260,7 @@ def _locations(args: _Args, frame: str) -> tuple[str | None, str | None]:
     if directional:
         target = directional[-1]
     elif frame == PUT and static:
-        target = static[-1]
+        target = static[0] if held else static[-1]
     if target is not None:
         dest = BACK if target[2] else target[1]
         if dest in _PLACE_PRONOUNS:
@@ -262,8 +268,8 @@ def _locations(args: _Args, frame: str) -> tuple[str | None, str | None]:
     if args.person and dest is None:
         dest = BACK
     rest = [n for n in sources + static if n is not target and not n[2]]
-    if rest:
-        src = rest[0][1]
+    if rest and not (held and not sources):
+        src = THERE if rest[0][1] in _PLACE_PRONOUNS else rest[0][1]
     return src, dest
 
 
@@ -327,7 +333,7 @@ def _frame_clause(frame: str, verb: str, rest: list[str], text: str) -> Clause:
         indirect, rest = True, rest[1:]
     args = _parse_args(rest)
     name, pronoun = _object(args.head)
-    src, dest = _locations(args, PUT if frame == PUT else MOVE)
+    src, dest = _locations(args, PUT if frame == PUT else MOVE, held=name is None)
     back_particle = "back" in args.particles
     if args.there and dest is None:
         dest = THERE
@@ -393,7 +399,8 @@ def parse_clauses(instruction: str) -> list[Clause]:
         clauses.append(clause)
     # "put the cup and the plate in the sink": the first clause borrows its target
     for a, b in zip(reversed(clauses[:-1]), reversed(clauses[1:]), strict=True):
-        if b.elided and b.group == a.group and a.dest is None and b.dest is not None:
+        borrow = a.dest is None or (a.dest_default and b.dest not in (None, BACK))
+        if b.elided and b.group == a.group and borrow and b.dest is not None:
             a.frame, a.dest, a.dest_default = b.frame, b.dest, b.dest_default
     if not clauses:
         raise InstructionParseError(f"no action in {instruction!r}")
@@ -410,10 +417,12 @@ class Action:
     source: str | None = None
     dest: str | None = None
     back_particle: bool = False
+    dest_near: str | None = None  # where the target is ("the sink" in "the kitchen")
+    verb: str = ""
 
 
 def _absorbable(action: Action) -> bool:
-    return action.frame == PICK or (action.frame == FETCH and action.dest == "default")
+    return action.frame in {PICK, PUT} or (action.frame == FETCH and action.dest == "default")
 
 
 def resolve(clauses: Sequence[Clause]) -> list[Action]:
@@ -441,14 +450,21 @@ def resolve(clauses: Sequence[Clause]) -> list[Action]:
         if not names:
             raise InstructionParseError(f"what does {c.text!r} refer to?")
         sources: dict[str, str | None] = {n: c.source for n in names}
+        near: dict[str, str | None] = dict.fromkeys(names)
         if c.name is None and c.frame != GO:
-            # "take X from Y and put it on Z": the pick merges into the move
+            # "take X from Y and put it on Z": the pick merges into the move;
+            # "take X to Y and put it in Z": Y is where Z is
             while actions and _absorbable(actions[-1]) and actions[-1].name in sources:
+                last = actions[-1]
+                if last.frame == PUT and (c.frame != PUT or last.verb not in lx.CARRY_VERBS):
+                    break
                 taken = actions.pop()
-                sources[taken.name] = sources[taken.name] or taken.source
+                sources[taken.name] = taken.source or sources[taken.name]
+                if taken.frame == PUT and taken.dest not in (None, THERE, BACK):
+                    near[taken.name] = taken.dest
         dest = "default" if c.dest_default else c.dest
         for n in names:
-            actions.append(Action(c.frame, n, sources[n], dest, c.back_particle))
+            actions.append(Action(c.frame, n, sources[n], dest, c.back_particle, near[n], c.verb))
             if c.frame in {PICK, FETCH}:
                 held = n
             elif c.frame == PUT:
@@ -474,6 +490,8 @@ class _State:
     def pick(self, name: str, source: str | None) -> None:
         if self.held == name:
             return
+        if source == THERE:
+            source = self.at if self.at not in (None, BACK, name) else None
         self.origins.setdefault(name, source)
         self.go(name, source)
         self.out.append(Subtask(PICK_UP, name, None))
@@ -505,7 +523,7 @@ def emit_subtasks(actions: Sequence[Action]) -> list[Subtask]:
         if dest is None:
             raise InstructionParseError(f"where should {a.name!r} go?")
         st.pick(a.name, a.source)
-        st.go(dest)
+        st.go(dest, a.dest_near if a.dest_near != dest else None)
         st.out.append(Subtask(PLACE, a.name, dest))
         st.held = None
     return st.out
