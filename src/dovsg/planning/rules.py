@@ -94,8 +94,25 @@ def _is_connector_here(tokens: Sequence[str], i: int, n: int) -> bool:
     return not (n == 1 and word in {"second", "next", "then"} and prev in lx.DETERMINERS)
 
 
+def _unwrap_relatives(tokens: Sequence[str]) -> list[str]:
+    """Drop the commas around "the cup, which is on the table, ..." so it stays one clause."""
+    out = list(tokens)
+    i = 0
+    while i < len(out) - 1:
+        if out[i] == "," and out[i + 1] in {"which", "who", "that"}:
+            del out[i]
+            j = i
+            while j < len(out) and out[j] not in {",", ".", ";", "!", "?", "and", "then"}:
+                j += 1
+            if j < len(out) and out[j] == ",":
+                del out[j]
+        i += 1
+    return out
+
+
 def split_clauses(tokens: Sequence[str]) -> list[list[str]]:
     """Clauses in the order they are to be done."""
+    tokens = _unwrap_relatives(tokens)
     segments: list[_Segment] = [_Segment("seq")]
     i = 0
     while i < len(tokens):
