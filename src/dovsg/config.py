@@ -302,6 +302,9 @@ class PlannerConfig:
     )
     local_startup_timeout_s: float = param(60.0, "ours", "bounded wait for /health")
     local_timeout_s: float = param(120.0, "ours", "a CPU generates ~40-80 tokens/s")
+    local_max_retries: int = param(
+        1, "ours", "a 135M model rarely fixes a rejected plan; each try costs 10-60 s on a CPU"
+    )
 
 
 @dataclass

@@ -61,7 +61,7 @@ def test_server_that_dies_at_start_up_is_reported(tmp_path):
 @pytest.mark.slow
 def test_real_client_against_real_local_server():
     # 8 tokens cannot hold a plan: the truncated reply is rejected and the error says so
-    planner = LocalPlanner(PlannerConfig(max_retries=0, max_tokens=8, local_context=2048))
+    planner = LocalPlanner(PlannerConfig(local_max_retries=0, max_tokens=8, local_context=2048))
     try:
         with pytest.raises(PlannerError, match="after 1 attempts"):
             planner.plan("Go to the kitchen.")

@@ -21,7 +21,7 @@ def _llm_planner(client: ChatCompletionsClient, name: str, cfg: PlannerConfig) -
     return LLMPlanner(
         client,
         name=name,
-        max_retries=cfg.max_retries,
+        max_retries=cfg.local_max_retries if name == "local" else cfg.max_retries,
         retry_backoff_s=cfg.retry_backoff_s,
         temperature=cfg.temperature,
         max_tokens=cfg.max_tokens,

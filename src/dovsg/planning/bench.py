@@ -169,6 +169,7 @@ def evaluate(
         except DovsgError as exc:
             error = str(exc)
         match = plan is not None and plans_match(plan, case.expected)
+        log.info("%s %s %s: %s", planner.name, case.id, "ok" if match else "miss", case.instruction)
         records.append(
             {
                 "id": case.id,
