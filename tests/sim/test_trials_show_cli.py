@@ -51,3 +51,30 @@ def test_cli_scan_and_errors(tmp_path, capsys):
     assert doc["room"] == "bedroom" and doc["frames"] == 2 and (out / "scan.json").is_file()
     assert main(["sim", "scan", "--room", "garage", "--out", str(tmp_path / "x")]) == 2
     assert main(["sim", "change", str(tmp_path), "--level", "minor"]) == 2
+
+
+def test_bench_sim_writes_the_issue_keys(tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    assert main(["bench", "sim", "--json", str(out), "--frames", "1", "--room", "office"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("fps_320x240", "fps_640x480", "room_seconds"):
+        assert doc[key] > 0
+    assert doc["machine"]["cores"] >= 1 and "sim" in doc["config"]
+    assert out.is_file() and out.with_suffix(".md").is_file()
+
+
+def test_unreadable_worlds_are_reported_with_the_file(tmp_path):
+    import pytest
+
+    from dovsg.sim.scan import load_world
+    from dovsg.sim.spec import SimError, WorldSpec
+
+    bad = tmp_path / "world.json"
+    bad.write_text("{not json")
+    with pytest.raises(SimError, match=r"world\.json"):
+        load_world(bad)
+    bad.write_text(json.dumps({"schema": "something.else"}))
+    with pytest.raises(SimError, match="not a simulator world"):
+        load_world(bad)
+    with pytest.raises(SimError, match="invalid world"):
+        WorldSpec.from_dict({"schema": "dovsg.sim_world", "version": 1, "room": {}})
