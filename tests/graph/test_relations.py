@@ -92,3 +92,29 @@ def test_inside_needs_95_percent() -> None:
     assert g.edges["b"].relation is Relation.INSIDE
     g = build_graph([MapObject("box", "box", box), MapObject("b", "bottle", tall)])
     assert (g.parent("b"), g.edges["b"].relation) == ("box", Relation.ON)
+
+
+def test_box_against_the_wall_on_a_shelf_board_seen_only_around_it() -> None:
+    # the board under and behind the box was never seen: its visible part is a U around the box
+    board = box_voxels((0.0, 0.0, 0.80), (0.6, 0.35, 0.82), 0.01)
+    hidden = box_voxels((0.2, 0.1, 0.80), (0.45, 0.35, 0.82), 0.01)
+    post = box_voxels((0.0, 0.3, 0.0), (0.02, 0.35, 0.80), 0.01)
+    shelf = board.difference(hidden).union(post)
+    box = box_voxels((0.2, 0.1, 0.82), (0.45, 0.35, 0.92), 0.01, surface=True)
+    g = build_graph([MapObject("shelf", "shelf", shelf), MapObject("box", "box", box)])
+    assert (g.parent("box"), g.edges["box"].rule) == ("shelf", RULE_SUPPORT)
+
+
+def test_thin_object_on_a_container_top_is_on_not_inside() -> None:
+    stand = box_voxels((0.0, 0.0, 0.0), (1.0, 0.4, 0.5), 0.01, surface=True)
+    drawer_handle = box_voxels((0.4, -0.03, 0.2), (0.6, 0.0, 0.23), 0.01)  # makes it a container
+    phone = box_voxels((0.5, 0.1, 0.49), (0.65, 0.18, 0.50), 0.01)  # shares the top's voxel row
+    g = build_graph(
+        [
+            MapObject("stand", "tv stand", stand),
+            MapObject("h", "handle", drawer_handle, is_part=True),
+            MapObject("phone", "phone", phone),
+        ]
+    )
+    assert g.parent("h") == "stand"
+    assert (g.parent("phone"), g.edges["phone"].relation) == ("stand", Relation.ON)

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dovsg.graph import SceneGraph, build_graph, update_graph
+from dovsg.graph import SceneGraph, build_graph, changed_object_ids, update_graph
 from dovsg.graph.layouts import box_voxels, kitchen
 from dovsg.mapping.objects import MapObject
 from dovsg.types import Relation
@@ -97,7 +97,9 @@ def test_local_update_equals_full_rebuild(initial, changes) -> None:
     graph = build_graph(objs, version=0)
     graph.validate()
     for version, ch in enumerate(changes, start=1):
+        before = dict(objs)
         changed, next_id = apply(objs, ch, next_id)
+        assert changed_object_ids(before, objs) <= changed
         graph = update_graph(graph, objs, changed, version=version)
         graph.validate()
         full = build_graph(objs, version=version)

@@ -114,8 +114,10 @@ def _sim_room(cfg: Config, room: str, seed: int, frames: int) -> dict[str, Any]:
 
 def score_sim(cfg: Config, rooms: int, seed: int, frames: int) -> dict[str, Any] | None:
     try:
+        from dovsg.eval.mapping_quality import ground_truth_instances  # noqa: F401
         from dovsg.sim import ROOM_TYPES
-    except ImportError:
+    except ImportError as exc:  # the simulator or the mapping metrics are not installed
+        log.warning("relations bench: simulated rooms skipped (%s)", exc)
         return None
     out = []
     for r in range(rooms):

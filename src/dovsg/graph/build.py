@@ -191,3 +191,16 @@ def update_graph(
     }
     nodes[FLOOR_ID] = FLOOR_NODE
     return SceneGraph(nodes, edges)
+
+
+def changed_object_ids(old: Objects, new: Objects) -> set[str]:
+    """Ids added, removed, or whose label, part flag or voxels differ (for ``update_graph``)."""
+    a, b = _as_dict(old), _as_dict(new)
+    out = set(a) ^ set(b)
+    for oid in set(a) & set(b):
+        x, y = a[oid], b[oid]
+        if (x.label, x.is_part) != (y.label, y.is_part) or not np.array_equal(
+            x.voxels.keys, y.voxels.keys
+        ):
+            out.add(oid)
+    return out

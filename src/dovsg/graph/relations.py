@@ -6,8 +6,9 @@ For an object X the parent edge is chosen in this order:
    ``belong_radius_m``; ties go to the closer object (a handle's drawer front is closer than
    the cabinet around it).
 2. **inside**: the innermost (smallest hull) container holding >= ``inside_ratio`` of X's voxels
-   in its 3-D hull. Containers are the config's container classes plus every object owning a
-   part.
+   in its 3-D hull, with X's bottom more than ``support_contact_tol_m`` below the container's
+   top (a thin phone lying on a TV stand's top shares its voxel row, yet is on it).
+   Containers are the config's container classes plus every object owning a part.
 3. **on** a supporter: an object below X whose surface under X is at most
    ``max_support_gap_m`` below X's bottom and whose surface layer's footprint covers
    > ``footprint_cover`` of X's footprint; smallest gap first. This runs before the floor rule,
@@ -215,6 +216,9 @@ class RelationRules:
             c = self.infos[cid]
             if cid not in containers or not c.rank < info.rank:
                 continue
+            # resting on the container's top is "on" it, not in it (a phone on a TV stand)
+            if info.lo[2] >= c.hi[2] - self.cfg.support_contact_tol_m - _EPS:
+                continue
             pts = self.shape(oid).centres
             # cheap bound first: the hull lies inside the container's box
             in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi)), axis=1)
@@ -257,7 +261,7 @@ class RelationRules:
             if gap > cfg.max_support_gap_m + _EPS:
                 continue
             layer = (s.tops >= surface - cfg.support_layer_m - _EPS) & (s.tops <= surface + _EPS)
-            cover = float(in_sorted(s.layer_footprint(layer), fp).mean())
+            cover = float(in_sorted(s.surface_footprint(layer), fp).mean())
             if cover <= cfg.footprint_cover:
                 continue
             key = (gap, -cover, self.infos[cid].rank)

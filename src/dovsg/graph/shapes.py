@@ -5,8 +5,10 @@ and with enclosed holes filled. We chose this over the release's alpha shapes be
 (a) a raster cell has area, so a one-voxel-wide (thin) or perfectly collinear footprint is still
 a valid, non-empty footprint where a Delaunay-based alpha shape degenerates to nothing; (b) the
 hole filling covers the patch of a table that the mug on it hides from every camera (an
-enclosed gap in the table's voxels), which a point-based hull only covers by also covering
-concave regions; (c) coverage is then an exact set ratio of integer cell keys.
+enclosed gap in the table's voxels); for supporting surfaces each connected piece is also
+filled to its convex hull, which covers the patch a box hides against a wall (seen only from
+the front, the surface is a U around it) while separate pieces (table feet) stay apart;
+(c) coverage is then an exact set ratio of integer cell keys.
 
 Hulls are convex hulls of the occupied *volume* (voxel centres padded by half a voxel), so a
 flat or collinear voxel set still has a full-dimensional hull and a voxel on the boundary
@@ -60,6 +62,48 @@ def filled_footprint(cells: NDArray[np.int64], closing_cells: int) -> CellKeys:
     grid = ndimage.binary_fill_holes(grid)
     ij = np.argwhere(grid).astype(np.int64) + lo - pad
     return np.sort(cell_keys(ij))
+
+
+_SQUARE = np.array([[0, 0], [0, 1], [1, 0], [1, 1]], dtype=np.float64)
+
+
+def hull_filled_footprint(cells: NDArray[np.int64], closing_cells: int) -> CellKeys:
+    """Like :func:`filled_footprint`, and each 8-connected piece also filled to its convex hull.
+
+    For supporting surfaces: the patch an object hides is enclosed only when the camera saw all
+    around it; against a wall (the strip behind a box on a shelf is never seen) the visible
+    surface is a U around the object, whose hull covers the hidden patch. Separate pieces (the
+    four feet of a table) stay separate, so their hulls do not span the gap between them.
+    """
+    base = filled_footprint(cells, closing_cells)
+    if base.size < 3:
+        return base
+    ij = cell_indices(base)
+    lo = ij.min(axis=0)
+    local = ij - lo
+    grid = np.zeros(tuple(int(v) for v in local.max(axis=0) + 1), dtype=bool)
+    grid[local[:, 0], local[:, 1]] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3), dtype=bool))
+    out = [base]
+    for k, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        piece = np.argwhere(labels[sl] == k).astype(np.float64)
+        if len(piece) < 3:
+            continue
+        corners = (piece[:, None, :] + _SQUARE[None]).reshape(-1, 2)
+        try:
+            eq = ConvexHull(corners).equations
+        except (QhullError, ValueError):
+            continue
+        h, w = labels[sl].shape
+        gi, gj = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+        centres = np.stack([gi.ravel(), gj.ravel()], axis=1).astype(np.float64) + 0.5
+        inside = np.all(centres @ eq[:, :2].T + eq[:, 2] <= 1e-9, axis=1)
+        sel = centres[inside] - 0.5
+        offset = np.array([sl[0].start, sl[1].start], dtype=np.int64) + lo
+        out.append(cell_keys(sel.astype(np.int64) + offset))
+    return np.unique(np.concatenate(out))
 
 
 def dilate_cells(keys: CellKeys, radius: int) -> CellKeys:
@@ -159,6 +203,11 @@ class ObjectShape:
     def layer_footprint(self, mask: NDArray[np.bool_]) -> CellKeys:
         ij = cell_indices(np.unique(self.voxel_cells[mask]))
         return filled_footprint(ij, self.closing_cells)
+
+    def surface_footprint(self, mask: NDArray[np.bool_]) -> CellKeys:
+        """Footprint of a supporting layer: pieces filled to their hulls (hidden patches)."""
+        ij = cell_indices(np.unique(self.voxel_cells[mask]))
+        return hull_filled_footprint(ij, self.closing_cells)
 
     @cached_property
     def hull(self) -> Hull:
