@@ -41,7 +41,7 @@ def _root(
 
 
 # Command modules register themselves on import.
-from dovsg.cli import (, memory_cmd  # noqa: E402,F401
+from dovsg.cli import (  # noqa: E402,F401
     config_cmd,
     demo_cmd,
     info_cmd,
