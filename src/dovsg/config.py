@@ -417,6 +417,9 @@ class RobotConfig:
     held_contact_m: float = param(
         0.005, "ours", "a held object may press this deep into a surface (resting on it)"
     )
+    arm_object_contact_m: float = param(
+        0.003, "ours", "the arm may touch objects (grasping) but not pass this deep into them"
+    )
     release_settle_steps: int = param(240, "ours", "physics steps after opening (1 s at 240 Hz)")
     observation_width: int = param(0, "ours", "observation image width; 0: the description's")
     observation_height: int = param(0, "ours", "observation image height; 0: the description's")

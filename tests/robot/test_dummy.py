@@ -28,6 +28,7 @@ def test_path_through_an_obstacle_is_refused_and_velocity_stops_short():
     x = robot.base_pose()[0, 3]
     r = robot.description.base_radius_m
     assert 1.0 - r - 0.03 < x < 1.0 - r  # stopped within one path step of the table
+    assert stopped.travelled_m == pytest.approx(x, abs=1e-9)
     with pytest.raises(RobotError):
         robot.move_base_velocity(float("nan"), 0.0, 1.0)
 

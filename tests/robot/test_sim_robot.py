@@ -96,8 +96,14 @@ def test_grasp_needs_the_object_between_the_fingers(world):
     lo, hi = box_of(world, "mug")
     centre = (lo + hi) / 2
     before = world.object_pose("mug").copy()
-    # beside the mug, 7 cm off along the finger axis: one finger would touch it, not both
-    beside = in_base(robot, [centre[0] + 0.07, centre[1], hi[2] - 0.03])
+    # closing in the air grasps nothing
+    assert robot.move_arm_pose(
+        gripper_down_pose(in_base(robot, [*centre[:2], hi[2] + 0.08]), 0.0)
+    ).ok
+    assert not robot.close_gripper() and not robot.is_holding()
+    robot.open_gripper()
+    # beside the mug (5.5 cm off across the finger travel): the closing fingers pass it by
+    beside = in_base(robot, [centre[0], lo[1] + 0.036 - 0.055, hi[2] - 0.03])
     assert robot.move_arm_pose(gripper_down_pose(beside, 0.0)).ok
     assert not robot.close_gripper() and not robot.is_holding()
     robot.open_gripper()
@@ -217,3 +223,31 @@ def test_arm_motion_into_the_table_is_refused(world):
     assert result.collision is not None and result.collision.label == "table"
     assert robot.arm_joints() == joints
     assert not robot.move_arm_pose(gripper_down_pose(in_base(robot, [2.5, 0, 1.0]), 0.0)).ok
+
+
+def test_start_in_collision_is_an_error_and_estimates_can_be_corrected(world):
+    with pytest.raises(RobotError, match="in collision"):
+        SimRobot(world, cfg=small_cfg(), start=(1.2, 0.3, 0.0))  # in the table's legs
+    robot = SimRobot(world, cfg=small_cfg(), start=(-1.0, 0.0, 0.0))
+    assert robot.move_base([Waypoint(0.0, -1.0)]).ok
+    assert not np.allclose(robot.base_pose(), robot.true_base_pose())
+    robot.set_base_pose_estimate(robot.true_base_pose())  # what relocalisation would do
+    np.testing.assert_allclose(robot.base_pose(), robot.true_base_pose(), atol=1e-12)
+    with pytest.raises(RobotError):
+        robot.set_base_pose_estimate(2 * np.eye(4))
+
+
+def test_fingers_cannot_pass_through_a_mug_wider_than_the_gripper():
+    spec = pick_place_world()
+    spec.objects[0].mesh_scale = 1.0  # pybullet_data's mug: 8.8 cm, the gripper opens 8.3 cm
+    with SimWorld(spec) as world:
+        world.settle(240)
+        robot = SimRobot(world, cfg=small_cfg(drift=False), start=(0.45, 0.0, 0.0))
+        lo, hi = box_of(world, "mug")
+        body = [(lo[0] + hi[0]) / 2, lo[1] + 0.044, hi[2]]  # the handle is along +y
+        assert robot.move_arm_pose(
+            gripper_down_pose(in_base(robot, body) + np.array([0, 0, 0.08]))
+        ).ok
+        down = robot.move_arm_pose(gripper_down_pose(in_base(robot, body) - np.array([0, 0, 0.03])))
+        assert not down.ok and down.collision is not None and down.collision.label == "mug"
+        assert not robot.close_gripper()

@@ -84,6 +84,7 @@ def demo(
             **report.to_dict(),
             "seed": seed,
             "observations": [str(before.folder), str(after.folder)],
+            "skipped_views": before.skipped + after.skipped,
             "base_pose_estimate": est.round(5).tolist(),
             "base_pose_true": true.round(5).tolist(),
             "odometry_error_m": round(float(np.linalg.norm(est[:2, 3] - true[:2, 3])), 4),

@@ -160,11 +160,13 @@ class DummyRobot:
             self._pose = end_pose(self._pose, m)
             self._carry()
             return MotionResult(True, travelled_m=abs(m.amount) if m.kind != "turn" else 0.0)
+        travelled = 0.0
         if hit[0] > 0:
             x, y, yaw = samples[hit[0] - 1]
             self._pose = (float(x), float(y), wrap(float(yaw)))
+            travelled = abs(m.amount) * hit[0] / len(samples) if m.kind != "turn" else 0.0
         self._carry()
-        return MotionResult(False, f"stopped: {hit[1].describe()}", hit[1])
+        return MotionResult(False, f"stopped: {hit[1].describe()}", hit[1], travelled)
 
     # ---- arm and gripper -------------------------------------------------------------------
     def arm_joints(self) -> tuple[float, ...]:

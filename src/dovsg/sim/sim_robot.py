@@ -299,12 +299,15 @@ class SimRobot:
             parts.append(("held object", self._grasp.uid))
         return parts
 
-    def _hit_at_current(
-        self, arm_only: bool, categories: set[str] | None = None
-    ) -> Collision | None:
-        """The first obstacle the robot (as placed now) touches, or None."""
-        p, c = self.world.p, self.world.client
-        margin = self.cfg.robot.collision_margin_m
+    def _hit_at_current(self, arm_only: bool) -> Collision | None:
+        """The first obstacle the robot (as placed now) touches, or None.
+
+        Walls and furniture count within ``collision_margin_m``. Objects do too for base
+        motions; an arm may touch objects (that is how it grasps) but not pass into them, and
+        a held object may rest on a surface but not be pushed into it.
+        """
+        p, c, rc = self.world.p, self.world.client, self.cfg.robot
+        margin = rc.collision_margin_m
         held = None if self._grasp is None else self._grasp.uid
         for part, uid in self._parts(arm_only):
             links = self._arm_links if uid == self.arm_uid else [-1]
@@ -316,13 +319,17 @@ class SimRobot:
                 if other in self._robot_uids or other == held:
                     continue
                 inst = self._instance_of(other, -1)
-                if inst is None or (categories is not None and inst.category not in categories):
+                if inst is None:
                     continue
-                pts = p.getClosestPoints(uid, other, margin, physicsClientId=c)
+                if part == "held object":
+                    allowed = -rc.held_contact_m
+                elif arm_only and inst.category == "object":
+                    allowed = -rc.arm_object_contact_m
+                else:
+                    allowed = margin
+                pts = p.getClosestPoints(uid, other, max(allowed, 0.0), physicsClientId=c)
                 for pt in pts or []:
-                    # a held object may rest on a surface (grasped there, being put down);
-                    # only pressing into it counts
-                    if part == "held object" and pt[8] > -self.cfg.robot.held_contact_m:
+                    if pt[8] >= allowed:
                         continue
                     hit = self._instance_of(other, pt[4]) or inst
                     return Collision(hit.label, hit.gt_id, tuple(float(v) for v in pt[6]), part)  # type: ignore[arg-type]
@@ -403,7 +410,7 @@ class SimRobot:
         try:
             for t in np.arange(1, steps + 1) / steps:
                 self._apply_pose(joints=start + t * (np.asarray(target) - start))
-                hit = self._hit_at_current(arm_only=True, categories={"structure", "furniture"})
+                hit = self._hit_at_current(arm_only=True)
                 if hit is not None:
                     return MotionResult(False, f"arm motion refused: {hit.describe()}", hit)
         finally:
