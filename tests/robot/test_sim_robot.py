@@ -226,8 +226,10 @@ def test_arm_motion_into_the_table_is_refused(world):
 
 
 def test_start_in_collision_is_an_error_and_estimates_can_be_corrected(world):
+    bodies = world.p.getNumBodies(physicsClientId=world.client)
     with pytest.raises(RobotError, match="in collision"):
         SimRobot(world, cfg=small_cfg(), start=(1.2, 0.3, 0.0))  # in the table's legs
+    assert world.p.getNumBodies(physicsClientId=world.client) == bodies  # nothing left behind
     robot = SimRobot(world, cfg=small_cfg(), start=(-1.0, 0.0, 0.0))
     assert robot.move_base([Waypoint(0.0, -1.0)]).ok
     assert not np.allclose(robot.base_pose(), robot.true_base_pose())

@@ -130,7 +130,18 @@ class SimRobot:
         self._apply_pose()
         hit = self._hit_at_current(arm_only=False)
         if hit is not None:
+            self.remove()
             raise RobotError(f"start pose {start} is in collision: {hit.describe()}")
+
+    def remove(self) -> None:
+        """Take the robot's bodies out of the world (a held object stays where it is)."""
+        p, c = self.world.p, self.world.client
+        if self._grasp is not None:
+            p.removeConstraint(self._grasp.constraint, physicsClientId=c)
+            self._grasp = None
+        for uid in (self.arm_uid, self.base_uid):
+            p.removeBody(uid, physicsClientId=c)
+        self._robot_uids.clear()
 
     # ---- construction ------------------------------------------------------------------
     def _build(self) -> None:
@@ -173,24 +184,17 @@ class SimRobot:
         self._arm_links = [-1, *range(p.getNumJoints(self.arm_uid, physicsClientId=c))]
         for link in self._arm_links:  # the arm sits on the base: never a collision
             p.setCollisionFilterPair(self.base_uid, self.arm_uid, -1, link, 0, physicsClientId=c)
-        self._robot_uids = {self.base_uid, self.arm_uid}
-        floor = self.world.uid_of.get("floor")
+        self._robot_uids: set[int] = {self.base_uid, self.arm_uid}
         self._by_uid: dict[int, Instance] = {}
         self._by_link: dict[tuple[int, int], Instance] = {}
-        for inst in self.world.instances:
-            if inst.uid == floor:
-                continue
-            if inst.link < 0:
-                self._by_uid[inst.uid] = inst
-            else:
-                self._by_link[(inst.uid, inst.link)] = inst
+        self._refresh_instances()
 
     def _refresh_instances(self) -> None:
-        """Pick up objects added to the world after the robot was built."""
+        """Index the world's instances by body and link (again when objects came or went)."""
         floor = self.world.uid_of.get("floor")
-        for inst in self.world.instances:
-            if inst.uid != floor and inst.link < 0:
-                self._by_uid.setdefault(inst.uid, inst)
+        self._by_uid = {i.uid: i for i in self.world.instances if i.link < 0 and i.uid != floor}
+        self._by_link = {(i.uid, i.link): i for i in self.world.instances if i.link >= 0}
+        self._indexed = len(self.world.instances)
 
     # ---- protocol: state ---------------------------------------------------------------
     @property
@@ -285,8 +289,8 @@ class SimRobot:
 
     # ---- collisions --------------------------------------------------------------------
     def _instance_of(self, uid: int, link: int) -> Instance | None:
-        if len(self._by_uid) + len(self._by_link) < len(self.world.instances) - 1:
-            self._refresh_instances()  # objects were added to the world after the robot
+        if self._indexed != len(self.world.instances):
+            self._refresh_instances()  # objects were added or removed after the robot came
         return self._by_link.get((uid, link)) or self._by_uid.get(uid)
 
     def _parts(self, arm_only: bool) -> list[tuple[str, int]]:
