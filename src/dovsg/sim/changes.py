@@ -17,7 +17,7 @@ Change folder (formats.md): ``RUN/changes/N/{world.json, change.json, scene_grap
 from __future__ import annotations
 
 import json
-from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,7 +56,7 @@ class Context:
     rng: np.random.Generator
     min_pixels: int = 0
     stops: list[NDArray[np.float64]] = field(default_factory=list)  # base poses worth observing
-    unique_labels: bool = False  # trials: only change objects an instruction can name by class
+    nameable: Callable[[Instance], bool] | None = None  # trials: objects an instruction can name
 
     def ever_seen(self, inst: Instance) -> bool:
         return max(self.seen.get(inst.instance_id, {}).values(), default=0) >= self.min_pixels
@@ -141,12 +141,11 @@ def _movable(ctx: Context, parents: dict[str, tuple[str, str]]) -> list[Instance
     """Visible small objects standing on furniture with nothing on or in them."""
     w = ctx.world
     carriers = {p for p, _ in parents.values()}
-    counts = Counter(i.label for i in w.instances)
     out = []
     for inst in w.instances:
         if inst.category != "object" or inst.gt_id in carriers:
             continue
-        if ctx.unique_labels and counts[inst.label] > 1:
+        if ctx.nameable is not None and not ctx.nameable(inst):
             continue
         parent, rel = parents[inst.gt_id]
         if rel == "on" and parent != "floor" and ctx.ever_seen(inst):
@@ -398,7 +397,7 @@ def _matrix_quat(r: NDArray[np.float64]) -> list[float]:
 def _new_object(ctx: Context) -> list[dict[str, Any]]:
     w, rng = ctx.world, ctx.rng
     kinds = [k for k in CATALOGUE if w.spec.room.kind in k.rooms and not k.container]
-    if ctx.unique_labels:
+    if ctx.nameable is not None:  # a class the room does not have yet names itself
         present = {o.label for o in w.spec.objects}
         kinds = [k for k in kinds if k.label not in present] or kinds
     surfaces = [

@@ -36,6 +36,48 @@ from dovsg.sim.spec import SimError
 from dovsg.sim.world import Instance, SimWorld
 
 DESTINATION_CATEGORIES = ("furniture",)
+COLOUR_NAMES = {
+    "red": (0.8, 0.15, 0.1),
+    "orange": (1.0, 0.55, 0.1),
+    "yellow": (0.95, 0.85, 0.2),
+    "green": (0.2, 0.6, 0.25),
+    "blue": (0.15, 0.35, 0.8),
+    "purple": (0.5, 0.2, 0.6),
+    "pink": (0.9, 0.5, 0.6),
+    "brown": (0.55, 0.35, 0.2),
+    "black": (0.08, 0.08, 0.1),
+    "white": (0.93, 0.93, 0.93),
+    "grey": (0.6, 0.6, 0.62),
+}
+
+
+def colour_name(rgba: list[float]) -> str:
+    names = list(COLOUR_NAMES)
+    ref = np.array([COLOUR_NAMES[n] for n in names])
+    return names[int(np.argmin(((ref - np.asarray(rgba[:3])) ** 2).sum(axis=1)))]
+
+
+def instruction_names(world: SimWorld) -> dict[str, str]:
+    """gt id -> how an instruction names it: the class, or colour + class when the class repeats.
+
+    Objects neither name picks out alone are left out (and so never take part in a trial);
+    furniture is named by class only.
+    """
+    objects = [i for i in world.instances if i.category == "object"]
+    colour = {i.gt_id: colour_name(world.spec.object_by_key(i.key).rgba) for i in objects}
+    by_label = Counter(i.label for i in objects)
+    by_colour = Counter((colour[i.gt_id], i.label) for i in objects)
+    names = {}
+    for i in objects:
+        if by_label[i.label] == 1:
+            names[i.gt_id] = i.label
+        elif by_colour[(colour[i.gt_id], i.label)] == 1:
+            names[i.gt_id] = f"{colour[i.gt_id]} {i.label}"
+    furniture = Counter(i.label for i in world.instances if i.category == "furniture")
+    for i in world.instances:
+        if i.category == "furniture" and furniture[i.label] == 1:
+            names[i.gt_id] = i.label
+    return names
 
 
 def _plan(a: str, b: str, x: str, c: str) -> dict[str, Any]:
@@ -54,7 +96,8 @@ def _plan(a: str, b: str, x: str, c: str) -> dict[str, Any]:
 def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
-        ctx.unique_labels = True
+        initial_names = instruction_names(world)
+        ctx.nameable = lambda i: i.gt_id in initial_names
         before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         try:
             entries = apply_level(ctx, level)
@@ -70,19 +113,15 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
         x = world.instance_by_key(focus_entry["key"])
         parents = parent_map(after)
         by_gt = {i.gt_id: i for i in world.instances}
-        counts = Counter(i.label for i in world.instances)
-
-        def unique(i: Instance) -> bool:  # instructions name objects by class only
-            return counts[i.label] == 1
-
-        if not unique(x):
+        names = instruction_names(world)
+        if x.gt_id not in names:
             return None
         objects = [
             i
             for i in world.instances
             if i.category == "object"
             and i.instance_id != x.instance_id
-            and unique(i)
+            and i.gt_id in names
             and parents[i.gt_id][1] == "on"
             and ctx.ever_seen(i)
             and parents[i.gt_id][0] in by_gt
@@ -91,7 +130,7 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
         furniture = [
             i
             for i in world.instances
-            if i.category in DESTINATION_CATEGORIES and i.label != "chair" and unique(i)
+            if i.category in DESTINATION_CATEGORIES and i.label != "chair" and i.gt_id in names
         ]
         rng = ctx.rng
         for ai in rng.permutation(len(objects))[:8]:
@@ -121,35 +160,45 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
                 entries,
                 {"level": level, "seed": seed, "from": "gt/world.json", "observations": obs},
             )
-            return _describe(level, seed, a, b, x, c, seen, stop)
+            return _describe(
+                level, seed, [names[i.gt_id] for i in (a, b, x, c)], (a, b, x, c), seen, stop
+            )
     return None
 
 
 def _describe(
-    level: str, seed: int, a: Instance, b: Instance, x: Instance, c: Instance, seen: int, stop: Any
+    level: str,
+    seed: int,
+    names: list[str],
+    who: tuple[Instance, Instance, Instance, Instance],
+    seen: int,
+    stop: Any,
 ) -> dict[str, Any]:
-    instruction = (
-        f"Please move the {a.label} to the {b.label}, then move the {x.label} to the {c.label}."
-    )
+    na, nb, nx, nc = names
+    a, b, x, c = who
     return {
         "schema": "dovsg.sim_trial",
         "version": 1,
         "level": level,
         "seed": seed,
-        "instruction": instruction,
+        "instruction": f"Please move the {na} to the {nb}, then move the {nx} to the {nc}.",
         "tasks": [
             {
-                "instruction": f"Move the {a.label} to the {b.label}.",
+                "instruction": f"Move the {na} to the {nb}.",
                 "object": a.gt_id,
+                "object_label": a.label,
                 "destination": b.gt_id,
+                "destination_label": b.label,
             },
             {
-                "instruction": f"Move the {x.label} to the {c.label}.",
+                "instruction": f"Move the {nx} to the {nc}.",
                 "object": x.gt_id,
+                "object_label": x.label,
                 "destination": c.gt_id,
+                "destination_label": c.label,
             },
         ],
-        "plan": _plan(a.label, b.label, x.label, c.label),
+        "plan": _plan(na, nb, nx, nc),
         "success": [
             {"task": 1, "object": a.gt_id, "parent": b.gt_id, "relation": ["on", "inside"]},
             {"task": 2, "object": x.gt_id, "parent": c.gt_id, "relation": ["on", "inside"]},
