@@ -78,3 +78,19 @@ def test_systematic_part_repeats_across_motions():
     runs = [model.executed(Motion("straight", 1.0)).amount for _ in range(3)]
     assert runs[0] == pytest.approx(runs[1]) == pytest.approx(runs[2])
     assert runs[0] != pytest.approx(1.0)
+
+
+def test_many_small_commands_drift_like_one_long_one():
+    def rms(step_m: float) -> float:
+        errors = []
+        for seed in range(300):
+            model = DriftModel(DriftParams(0.03, 1.5, 0.01, systematic_share=0.0), seed)
+            pose = (0.0, 0.0, 0.0)
+            for _ in range(round(1.0 / step_m)):
+                pose = end_pose(pose, model.executed(Motion("straight", step_m)))
+            errors.append(np.hypot(pose[0] - 1.0, pose[1]))
+        return float(np.sqrt(np.mean(np.square(errors))))
+
+    one, many = rms(1.0), rms(0.05)
+    assert 0.02 < one < 0.045
+    assert many == pytest.approx(one, rel=0.3)

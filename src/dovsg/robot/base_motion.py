@@ -4,7 +4,7 @@ A base pose is ``(x, y, yaw)`` on the floor. A waypoint path is driven as turn-i
 straight -> (optional final turn) per waypoint. The robot believes it executed exactly what it
 commanded (that is its odometry); the world applies the command with errors: a wheel scale
 error, a heading creep per metre driven and a turn error, each a systematic part drawn once
-per robot plus a random part per motion. So the reported pose drifts from the truth by a few
+per robot plus a random walk. So the reported pose drifts from the truth by a few
 centimetres and a degree or two per metre, reproducibly from a seed.
 """
 
@@ -113,17 +113,28 @@ class DriftModel:
         return np.array([p.translation_per_m, np.deg2rad(p.heading_deg_per_m), p.turn_fraction])
 
     def executed(self, m: Motion) -> Motion:
-        """The motion the base really makes when ``m`` is commanded."""
-        if self.params is None:
+        """The motion the base really makes when ``m`` is commanded.
+
+        The systematic part scales with the motion (a scale error); the random part is a
+        random walk (its spread grows with the square root of the distance or angle), so a
+        path driven as one command or as many small ones drifts alike.
+        """
+        if self.params is None or m.amount == 0.0:
             return m
         b = np.sqrt(1.0 - self.params.systematic_share)
-        noise = self._bias + self._rng.normal(0.0, 1.0, 3) * self._sigmas() * b
+        z = self._rng.normal(0.0, 1.0, 3) * self._sigmas() * b
+        bias = self._bias
         if m.kind == "turn":
-            return Motion("turn", m.amount * (1.0 + noise[2]))
-        dist = m.amount * (1.0 + noise[0])
+            walk = z[2] / np.sqrt(abs(m.amount))
+            return Motion("turn", m.amount * (1.0 + bias[2] + walk))
+        per_m = 1.0 / np.sqrt(abs(m.amount))
+        dist = m.amount * (1.0 + bias[0] + z[0] * per_m)
+        turn = abs(m.curvature * m.amount)
+        turn_walk = z[2] / np.sqrt(turn) if turn > 1e-12 else 0.0
         # heading creep accumulates with the distance; an arc also gets its turn error
-        curvature = m.curvature * (1.0 + noise[2]) + noise[1] * np.sign(m.amount)
-        return Motion("arc", dist, float(curvature))
+        creep = (bias[1] + z[1] * per_m) * np.sign(m.amount)
+        curvature = m.curvature * (1.0 + bias[2] + turn_walk) + creep
+        return Motion("arc", float(dist), float(curvature))
 
 
 def integrate(
