@@ -113,9 +113,10 @@ def test_positional_moves_one_object_far_to_another_support(run, sim_cfg):
     _check_observations(folder)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_appearance_reveals_a_hidden_object_and_lists_every_side_effect(run, sim_cfg, seed):
+@pytest.mark.parametrize(("seed", "opens"), [(0, False), (2, True)])  # both ways, deterministic
+def test_appearance_reveals_a_hidden_object_and_lists_every_side_effect(run, sim_cfg, seed, opens):
     folder, entries, moved, added, joints = _apply(run, "appearance", seed, sim_cfg)
+    assert bool(joints) == opens
     appeared = [e for e in entries if e["kind"] == "appeared"]
     assert appeared
     seen = _seen_initially(run)
