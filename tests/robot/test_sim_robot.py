@@ -222,7 +222,8 @@ def test_arm_motion_into_the_table_is_refused(world):
     assert not result.ok
     assert result.collision is not None and result.collision.label == "table"
     assert robot.arm_joints() == joints
-    assert not robot.move_arm_pose(gripper_down_pose(in_base(robot, [2.5, 0, 1.0]), 0.0)).ok
+    far = robot.move_arm_pose(gripper_down_pose(in_base(robot, [2.5, 0, 1.0]), 0.0))
+    assert not far.ok and "beyond the arm's reach" in far.reason
 
 
 def test_start_in_collision_is_an_error_and_estimates_can_be_corrected(world):

@@ -482,11 +482,19 @@ class SimRobot:
 
     def move_arm_pose(self, tcp_to_base: Pose) -> MotionResult:
         target = check_pose(tcp_to_base, "tcp_to_base")
-        shoulder = self._desc.arm_mount[:3, 3]
-        if np.linalg.norm(target[:3, 3] - shoulder) > self._desc.reach_m + 0.3:
-            return MotionResult(False, "target beyond the arm's reach")
         joints = self.solve_ik(target)
         if joints is None:
+            # say why when it is plain: the flange farther from the shoulder than the reach
+            st = self.world.p.getLinkState(
+                self.arm_uid, self._arm_j[1], physicsClientId=self.world.client
+            )
+            shoulder = (np.linalg.inv(self.true_base_pose()) @ np.append(st[4], 1.0))[:3]
+            flange = (target @ np.linalg.inv(self._desc.tcp_to_gripper))[:3, 3]
+            dist = float(np.linalg.norm(flange - shoulder))
+            if dist > self._desc.reach_m:
+                return MotionResult(
+                    False, f"target beyond the arm's reach ({dist:.2f} m > {self._desc.reach_m} m)"
+                )
             return MotionResult(False, "no inverse-kinematics solution within tolerance")
         return self.move_arm_joints(joints)
 
@@ -536,8 +544,8 @@ class SimRobot:
         for value in steps[1:]:
             self._set_fingers(value)
             boxes = [p.getAABB(self.arm_uid, link, physicsClientId=c) for link in self._finger_l]
-            lo = np.min([b[0] for b in boxes], axis=0) - 0.01
-            hi = np.max([b[1] for b in boxes], axis=0) + 0.01
+            lo = np.min([b[0] for b in boxes], axis=0) - self.cfg.robot.grasp_contact_m
+            hi = np.max([b[1] for b in boxes], axis=0) + self.cfg.robot.grasp_contact_m
             near = {
                 u
                 for u, _ in p.getOverlappingObjects(lo.tolist(), hi.tolist(), physicsClientId=c)

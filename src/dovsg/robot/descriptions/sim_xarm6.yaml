@@ -50,7 +50,7 @@ observation_poses:
     joints: [-0.7, -1, -1, 0, 1.4, 0]
     camera_to_base: [[-0.644219, -0.631253, 0.431858, 0.245229], [-0.764841, 0.531694, -0.363758, -0.164437], [7e-06, -0.564642, -0.825336, 1.06461], [0, 0, 0, 1]]
 gripper_width_m: 0.083   # inner opening of the open fingers
-reach_m: 0.70            # from the arm base to the TCP
+reach_m: 0.70            # shoulder (joint 2) to the flange, the xArm6 data sheet's 700 mm
 standoff_m: 0.45         # base centre to the edge of what it works on
 sim:
   urdf: xarm/xarm6_with_gripper.urdf
