@@ -67,6 +67,12 @@ class OdometryConfig:
         0.07, "ours: issue 3 bench", "max depth gap of an odometry correspondence"
     )
     iterations: list[int] = param([20, 10, 5], "ours", "Gauss-Newton steps per pyramid level")
+    track_min_overlap: float = param(
+        0.3, "ours", "a frame registration explaining fewer valid pixels than this is lost"
+    )
+    track_max_jump_m: float = param(
+        0.1, "ours", "a registration this far from the constant-velocity guess is rejected"
+    )
     keyframe_translation_m: float = param(0.1, "ours: issue 3 bench", "new keyframe beyond this")
     keyframe_rotation_deg: float = param(10.0, "ours: issue 3 bench", "new keyframe beyond this")
     keyframe_min_overlap: float = param(

@@ -44,6 +44,7 @@ def _root(
 from dovsg.cli import (  # noqa: E402,F401
     config_cmd,
     demo_cmd,
+    geometry_cmd,
     info_cmd,
     memory_cmd,
     models_cmd,
