@@ -199,7 +199,7 @@ def run_planner_benchmark(
 
     make = make or (lambda name: make_planner(name, cfg.planner))
     sets: dict[str, list[Case]] = {HANDWRITTEN: handwritten_cases(instructions)}
-    set_notes: dict[str, str] = {}
+    set_notes = {HANDWRITTEN: str(instructions or "dovsg/planning/data/instructions.jsonl")}
     try:
         if sim_run is not None:
             sets[SIMULATOR] = trial_cases(sim_run)

@@ -21,6 +21,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 from types import TracebackType
+from typing import IO
 
 from dovsg.planning.errors import PlannerUnavailable
 
@@ -68,7 +69,7 @@ class LocalLlamaServer:
         self.startup_timeout_s = startup_timeout_s
         self.port: int | None = None
         self._proc: subprocess.Popen[bytes] | None = None
-        self._log = tempfile.TemporaryFile()  # noqa: SIM115 - the server's log, for errors
+        self._log: IO[bytes] | None = None  # the server's output, for start-up errors
 
     @property
     def base_url(self) -> str:
@@ -84,6 +85,7 @@ class LocalLlamaServer:
         if not self.model_path.is_file():
             raise PlannerUnavailable(f"local: model file {self.model_path} not found")
         self.port = free_port()
+        self._log = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop()
         cmd = [
             sys.executable, "-m", "dovsg.planning.llama_serve", "--model", str(self.model_path),
             "--port", str(self.port), "--ctx", str(self.context), "--threads", str(self.threads),
@@ -95,7 +97,7 @@ class LocalLlamaServer:
         while time.monotonic() < deadline:
             if self._proc.poll() is not None:
                 tail = self._log_tail()
-                self._proc = None
+                self.stop()
                 raise PlannerUnavailable(f"local: server exited at start-up: {tail}")
             if self._healthy():
                 log.info("local LLM server on %s (%s)", self.base_url, self.model_path.name)
@@ -113,6 +115,8 @@ class LocalLlamaServer:
             return False
 
     def _log_tail(self, n: int = 400) -> str:
+        if self._log is None:
+            return ""
         self._log.seek(0)
         return self._log.read().decode("utf-8", "replace")[-n:].strip()
 
@@ -122,6 +126,9 @@ class LocalLlamaServer:
 
     def stop(self, timeout_s: float = 10.0) -> None:
         proc, self._proc = self._proc, None
+        log_file, self._log = self._log, None
+        if log_file is not None:
+            log_file.close()
         if proc is None:
             return
         try:
