@@ -223,5 +223,5 @@ AFTER_WORDS: tuple[tuple[str, ...], ...] = (
 FIRST_MARKERS: tuple[tuple[str, ...], ...] = (
     ("first", "of", "all"), ("to", "begin", "with"), ("to", "start", "with"), ("start", "by"),
     ("begin", "by"), ("to", "begin"), ("to", "start"), ("first",), ("firstly",), ("you",),
-    ("to",), ("and",), ("then",), ("please",), ("have",), ("i", "want", "to"),
+    ("you", "to"), ("and",), ("then",), ("please",), ("have",), ("i", "want", "to"),
 )  # fmt: skip

@@ -232,7 +232,7 @@ def _parse_args(tokens: Sequence[str]) -> _Args:
             if j == len(tokens) or _match(tokens, j, lx.ALL_PREPS):
                 i = j
                 continue
-        n = _match(tokens, i, lx.ALL_PREPS) if (current or current is not args.head) else 0
+        n = _match(tokens, i, lx.ALL_PREPS)
         if n:
             kind = _PREP_KIND[tuple(tokens[i : i + n])]
             args.pps.append((kind, []))
@@ -394,6 +394,13 @@ def parse_clause(tokens: list[str], previous: Clause | None) -> Clause | None:
         elided = _frame_clause(base, previous.verb, list(tokens), text)
     if elided is None:
         raise InstructionParseError(f"cannot read {text!r}")
+    if elided.frame != GO and elided.name is None and elided.pronoun == "implicit":
+        # "move the lamp off the desk and onto the floor": more about the same clause
+        previous.source = previous.source or elided.source
+        if elided.dest is not None and (previous.dest is None or previous.dest_default):
+            previous.frame, previous.dest = elided.frame, elided.dest
+            previous.dest_default = False
+        return None
     if elided.frame != GO and elided.dest is None and previous.dest is not None:
         elided.frame, elided.dest = previous.frame, previous.dest
         elided.dest_default = previous.dest_default
