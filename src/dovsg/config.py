@@ -367,6 +367,9 @@ class SimConfig:
     max_area_m2: float = param(40.0, "issue 4", "largest room (efficiency benchmark)")
     objects_min: int = param(15, "issue 4", "small objects per room, lower bound")
     objects_max: int = param(30, "issue 4", "small objects per room, upper bound")
+    max_surface_height_m: float = param(
+        1.6, "ours", "no objects on tops above this (out of a robot's reach and the scan's view)"
+    )
     hidden_fraction: float = param(
         0.2, "ours", "share of objects put inside drawers/cabinets (Appearance needs hidden ones)"
     )

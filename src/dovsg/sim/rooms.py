@@ -298,6 +298,8 @@ def _populate(
         area = np.array([(s.x[1] - s.x[0]) * (s.y[1] - s.y[0]) for _, s in cands])
         f, s = cands[int(rng.choice(len(cands), p=area / area.sum()))]
         m, corners = surface_corners(f, s)
+        if (m @ np.array([0.0, 0.0, s.z, 1.0]))[2] > cfg.max_surface_height_m:
+            continue
         r = k.footprint
         if corners[1, 0] - corners[0, 0] < 2 * r or corners[1, 1] - corners[0, 1] < 2 * r:
             continue

@@ -20,13 +20,21 @@ def scan_intrinsics(
     return base if (w, h) == (640, 480) else base.scaled(w, h)
 
 
+def _smoothstep(u: float, a: float, b: float) -> float:
+    x = min(1.0, max(0.0, (u - a) / (b - a)))
+    return x * x * (3 - 2 * x)
+
+
 def handheld_trajectory(
     room: RoomSpec, n_frames: int, cfg: SimConfig, seed: int
 ) -> list[NDArray[np.float64]]:
-    """A closed walk on an ellipse inside the room, looking outwards at the furniture.
+    """Two closed laps on an ellipse inside the room: the first looking out at the furniture
+    along the walls, the second looking in at the middle of the room (the table group).
 
-    Height, heading and tilt wobble smoothly (sums of slow sines with seeded phases), as a
-    person's hands do; consecutive frames overlap so odometry can follow them.
+    The turn between the laps and back at the end is spread over many frames, and height,
+    heading and tilt wobble smoothly (sums of slow sines with seeded phases), as a person's
+    hands do; consecutive frames overlap so odometry can follow them, and the last frame comes
+    back to the first (a loop).
     """
     if n_frames < 1:
         raise ValueError("a scan needs at least one frame")
@@ -36,13 +44,15 @@ def handheld_trajectory(
     phase = rng.uniform(0, 2 * np.pi, size=6)
     poses = []
     for i in range(n_frames):
-        s = 2 * np.pi * i / n_frames
+        u = i / n_frames
+        s = 4 * np.pi * u  # two laps
         eye = np.array(
             [ax * np.cos(s), ay * np.sin(s), cfg.camera_height_m + 0.06 * np.sin(3 * s + phase[0])]
         )
         eye[:2] += 0.05 * np.array([np.sin(5 * s + phase[1]), np.cos(4 * s + phase[2])])
         outward = np.arctan2(eye[1] / ay**2, eye[0] / ax**2)  # ellipse normal
-        yaw = outward + np.deg2rad(cfg.camera_yaw_sweep_deg) * np.sin(2 * s + phase[3])
+        turn = np.pi * (_smoothstep(u, 0.42, 0.58) - _smoothstep(u, 0.86, 1.0))
+        yaw = outward + turn + np.deg2rad(cfg.camera_yaw_sweep_deg) * np.sin(2 * s + phase[3])
         pitch = np.deg2rad(cfg.camera_pitch_deg + 6 * np.sin(3 * s + phase[4]))
         direction = np.array(
             [np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)]
