@@ -161,7 +161,10 @@ def bench_relations(
         Path("benchmarks/results/relations.json"), "--json", help="Output JSON."
     ),
     layouts: int = typer.Option(8, help="Procedural layouts (with known relations) to score."),
-    sim_rooms: int = typer.Option(4, help="Simulated rooms for the gt-object scores (0: skip)."),
+    sim_rooms: int = typer.Option(
+        8, help="Simulated rooms (2 of each type) for gt-object scores; 0 skips."
+    ),
+    mapped_rooms: int = typer.Option(1, help="Of those rooms, how many to also map and score."),
     sizes: str = typer.Option("50,200,1000", help="Object counts for the speed measurement."),
     seed: int = typer.Option(0, help="Seed of the layouts and rooms."),
 ) -> None:
@@ -176,6 +179,7 @@ def bench_relations(
         sim_rooms=sim_rooms,
         sizes=[int(s) for s in sizes.split(",") if s],
         seed=seed,
+        mapped_rooms=mapped_rooms,
     )
     doc = bench_document("relations", results, cfg)
     json_path, md_path = write_bench(out, doc, markdown(results))

@@ -8,11 +8,14 @@ Three parts, each reported separately:
   ground-truth masks lifted with noise-free rendered depth along the hand-held scan path, and
   the graph built on them is scored against the simulator's ground-truth graph. Instances no
   view saw have no voxels; ``gt_objects`` scores the observed ones (an edge counts when its
-  child and parent were observed), ``gt_objects_all`` counts every unobserved one as a miss;
+  child and its true parent were observed), ``gt_objects_all`` counts every unobserved one as
+  a miss;
 - ``speed``: full build and local update on tiled layouts of 50 / 200 / 1000 objects.
 
-``mapped`` (graphs on the mapper's objects) and ``sga`` (local scene-graph accuracy after
-updates) need the mapping pipeline and the memory update; they are ``null`` until wired in.
+``mapped`` builds the graph on the mapper's objects (oracle perception with its realism noise,
+noisy rendered depth) for the first ``mapped_rooms`` rooms; map objects are matched one-to-one
+to instances by voxel IoU (the mapping benchmark's matching) and unmatched instances count as
+misses. ``sga`` (local scene-graph accuracy after updates) needs the memory update: ``null``.
 """
 
 from __future__ import annotations
@@ -64,7 +67,61 @@ def score_layouts(cfg: Config, n: int, seed: int) -> dict[str, Any]:
     return {"scores": pooled(scores), "layouts": n, "errors": errors[:20]}
 
 
-def _sim_room(cfg: Config, room: str, seed: int, frames: int) -> dict[str, Any]:
+def _mapped_graph_scores(
+    cfg: Config,
+    views: list[tuple[Any, Any]],
+    records: dict[int, dict[str, Any]],
+    gt_id: dict[int, str],
+    truth: list[Any],
+    gt_obs: SceneGraph,
+    seed: int,
+) -> dict[str, Any] | None:
+    """Map the room with the oracle perception on noisy depth; score its graph."""
+    try:
+        from dovsg.eval.mapping_quality import score_map
+        from dovsg.mapping.run import map_frames
+        from dovsg.perception.oracle import OraclePerception
+        from dovsg.perception.text import build_text_encoder
+        from dovsg.sim.noise import noisy_depth
+    except ImportError as exc:
+        log.warning("relations bench: mapped objects skipped (%s)", exc)
+        return None
+    from dataclasses import replace
+
+    masks = [m for _, m in views]
+    frames = [
+        replace(
+            f,
+            depth=noisy_depth(
+                f.depth, f.intrinsics.fx, cfg.sim, np.random.default_rng([seed, i, 99])
+            ),
+        )
+        for i, (f, _) in enumerate(views)
+    ]
+    oracle = OraclePerception(
+        records, lambda i: masks[i], cfg.perception, build_text_encoder(cfg.perception)
+    )
+    _, omap, _, _, _ = map_frames(frames, oracle.frame, cfg)
+    pred = build_graph(omap, cfg)
+    scores = score_map(omap, truth)
+    matching = {oid: gt_id[iid] for oid, iid, _ in scores.matches if iid in gt_id}
+    to_gt = {**matching, "floor": "floor"}
+    # unmatched map objects count as wrong; matched ones only where their truth is scorable
+    scored = SceneGraph(
+        pred.nodes,
+        {c: e for c, e in pred.edges.items() if c not in matching or to_gt[c] in gt_obs.edges},
+    )
+    errs = wrong_edges(scored, gt_obs, matching)
+    return {
+        "scores": relation_scores(scored, gt_obs, matching),
+        "objects": len(omap),
+        "matched": len(matching),
+        "exact_match": not errs and len(matching) == len(gt_obs) and len(pred) == len(gt_obs),
+        "errors": errs[:10],
+    }
+
+
+def _sim_room(cfg: Config, room: str, seed: int, frames: int, mapped: bool) -> dict[str, Any]:
     from dovsg.eval.mapping_quality import ground_truth_instances
     from dovsg.sim.gt_graph import ground_truth_graph
     from dovsg.sim.render import render
@@ -97,9 +154,13 @@ def _sim_room(cfg: Config, room: str, seed: int, frames: int) -> dict[str, Any]:
         {n: gt.nodes[n] for n in gt.nodes if n in observed},
         {c: e for c, e in gt.edges.items() if c in observed and e.parent in observed},
     )
-    s_obs = relation_scores(pred, gt_obs)
-    errs = wrong_edges(pred, gt_obs)
+    # only children whose true parent was observed can be scored on observed objects
+    scored = SceneGraph(pred.nodes, {c: e for c, e in pred.edges.items() if c in gt_obs.edges})
+    s_obs = relation_scores(scored, gt_obs)
+    errs = wrong_edges(scored, gt_obs)
+    m = _mapped_graph_scores(cfg, views, records, gt_id, truth, gt_obs, seed) if mapped else None
     return {
+        "mapped": m,
         "room": room,
         "seed": seed,
         "gt_nodes": len(gt),
@@ -112,7 +173,9 @@ def _sim_room(cfg: Config, room: str, seed: int, frames: int) -> dict[str, Any]:
     }
 
 
-def score_sim(cfg: Config, rooms: int, seed: int, frames: int) -> dict[str, Any] | None:
+def score_sim(
+    cfg: Config, rooms: int, seed: int, frames: int, mapped_rooms: int = 0
+) -> dict[str, Any] | None:
     try:
         from dovsg.eval.mapping_quality import ground_truth_instances  # noqa: F401
         from dovsg.sim import ROOM_TYPES
@@ -123,8 +186,13 @@ def score_sim(cfg: Config, rooms: int, seed: int, frames: int) -> dict[str, Any]
     for r in range(rooms):
         room = ROOM_TYPES[r % len(ROOM_TYPES)]
         log.info("relations bench: simulated %s (seed %d)", room, seed + r)
-        out.append(_sim_room(cfg, room, seed + r, frames))
+        out.append(_sim_room(cfg, room, seed + r, frames, mapped=r < mapped_rooms))
+    mapped = [r["mapped"] for r in out if r.get("mapped")]
     return {
+        "mapped": pooled([m["scores"] for m in mapped]) if mapped else None,
+        "mapped_room_exact_match": float(np.mean([m["exact_match"] for m in mapped]))
+        if mapped
+        else None,
         "observed": pooled([r["scores_observed"] for r in out]),
         "all": pooled([r["scores_all"] for r in out]),
         "room_exact_match": float(np.mean([r["exact_match"] for r in out])) if out else None,
@@ -195,24 +263,31 @@ def _strip(scores: dict[str, dict[str, Any]] | None) -> dict[str, dict[str, Any]
 
 
 def run_relations_bench(
-    cfg: Config, *, layouts: int, sim_rooms: int, sizes: list[int], seed: int, frames: int = 40
+    cfg: Config,
+    *,
+    layouts: int,
+    sim_rooms: int,
+    sizes: list[int],
+    seed: int,
+    frames: int = 40,
+    mapped_rooms: int = 0,
 ) -> dict[str, Any]:
     lay = score_layouts(cfg, layouts, seed)
-    sim = score_sim(cfg, sim_rooms, seed, frames) if sim_rooms > 0 else None
+    sim = score_sim(cfg, sim_rooms, seed, frames, mapped_rooms) if sim_rooms > 0 else None
     return {
         "gt_objects": _strip(sim["observed"]) if sim else None,
         "gt_objects_all": _strip(sim["all"]) if sim else None,
-        "mapped": None,
+        "mapped": _strip(sim["mapped"]) if sim else None,
         "sga": None,
         "room_exact_match": {
             "gt_objects": sim["room_exact_match"] if sim else None,
-            "mapped": None,
+            "mapped": sim["mapped_room_exact_match"] if sim else None,
         },
         "layouts": {**_strip(lay["scores"]), "n": layouts, "errors": lay["errors"]},  # type: ignore[dict-item]
         "detail": {"layouts": lay["scores"], "sim": sim},
         "speed": measure_speed(cfg, sizes, seed),
         "notes": {
-            "mapped": "pending: needs the mapping pipeline's objects on simulated scans",
+            "mapped": f"oracle perception + the mapper on noisy depth, first {mapped_rooms} rooms",
             "sga": "pending: needs the memory update (the update issue wires it in)",
             "sim_frames": frames,
         },
