@@ -267,6 +267,9 @@ class RelocConfig:
     min_icp_fitness: float = param(
         0.25, "ours", "fraction of query points within the finest voxel; below it is another place"
     )
+    min_verified_inliers: int = param(
+        0, "ours", "feature matches that must agree with the ICP pose (0: no check)"
+    )
     max_prior_distance_m: float = param(
         1.0, "ours", "keyframes this close to a base_pose_guess join the candidates"
     )

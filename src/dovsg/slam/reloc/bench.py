@@ -82,11 +82,13 @@ def run_reloc_benchmark(
             "overlap": round(overlap, 4),
             "ok": result.ok,
             "seconds": round(seconds[-1], 4),
+            "timings_s": {k: round(v, 4) for k, v in result.timings_s.items()},
         }
         if result.ok and result.base_pose is not None and result.confidence is not None:
             te, re = pose_errors(result.base_pose, truth)
             c = result.confidence
             row.update(trans_m=te, rot_deg=re, inliers=c.inliers, fitness=c.fitness, rmse=c.rmse)
+            row["verified_inliers"] = c.verified_inliers
         elif result.failure is not None:
             row["failure"] = result.failure.reason.value
         row["success"] = bool(

@@ -26,7 +26,7 @@ from dovsg.slam.reloc.features import (
     vlad,
 )
 from dovsg.slam.reloc.icp import multiscale_coloured_icp
-from dovsg.slam.reloc.pnp import ViewMatches, solve_base_pose
+from dovsg.slam.reloc.pnp import ViewMatches, reprojection_errors, solve_base_pose
 from dovsg.slam.reloc.result import FailureReason, RelocConfidence, RelocResult
 from dovsg.slam.reloc.views import base_prior, camera_to_base, check_views
 from dovsg.types import Pose, RGBDFrame
@@ -211,9 +211,27 @@ class FeatureRelocaliser:
                 f"ICP fitness {icp.fitness:.3f} < {cfg.min_icp_fitness} (rmse {icp.rmse:.4f} m)",
                 **timings,
             )
+        # the feature matches must agree with the refined pose too (looser: colour and depth
+        # of a Kinect are misregistered by a few pixels)
+        verified = sum(
+            int((e < 2.0 * cfg.pnp_reprojection_px).sum())
+            for e in reprojection_errors(icp.base_pose, matches)
+        )
+        if verified < cfg.min_verified_inliers:
+            return RelocResult.failed(
+                FailureReason.INCONSISTENT,
+                f"only {verified} feature matches agree with the ICP pose "
+                f"(< {cfg.min_verified_inliers}); PnP {inliers} inliers, fitness {icp.fitness:.3f}",
+                **timings,
+            )
         ids = self.database.ids
         confidence = RelocConfidence(
-            inliers, icp.fitness, icp.rmse, icp.scales_used, tuple(ids[k] for k in icp_kfs)
+            inliers,
+            icp.fitness,
+            icp.rmse,
+            icp.scales_used,
+            tuple(ids[k] for k in icp_kfs),
+            verified,
         )
         cams = tuple(icp.base_pose @ camera_to_base(v) for v in views)
         return RelocResult(icp.base_pose, cams, confidence, None, timings)

@@ -25,6 +25,7 @@ class FailureReason(StrEnum):
     TOO_FEW_MATCHES = "too_few_matches"
     ICP_NOT_CONVERGED = "icp_not_converged"
     ICP_FITNESS_LOW = "icp_fitness_low"
+    INCONSISTENT = "features_disagree_with_icp"
 
 
 @dataclass(frozen=True)
@@ -38,13 +39,15 @@ class RelocFailure:
 
 @dataclass(frozen=True)
 class RelocConfidence:
-    """``inliers``: PnP inliers over all views; ``fitness``/``rmse``: finest ICP scale."""
+    """``inliers``: PnP inliers over all views; ``fitness``/``rmse``: finest ICP scale;
+    ``verified_inliers``: feature matches that still agree with the ICP-refined pose."""
 
     inliers: int
     fitness: float
     rmse: float
     icp_scales_used: int
     keyframes: tuple[str, ...]
+    verified_inliers: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -53,6 +56,7 @@ class RelocConfidence:
             "rmse": self.rmse,
             "icp_scales_used": self.icp_scales_used,
             "keyframes": list(self.keyframes),
+            "verified_inliers": self.verified_inliers,
         }
 
 
