@@ -87,23 +87,30 @@ def bench_geometry(
     cfg = resolve_config(ctx)
     res = run_geometry_bench(cfg.voxel.size_m, voxels, repeats)
     md = "# Geometry: voxel hash\n\n" + markdown_table(
-        ["operation", "seconds", "rate"],
+        ["operation", "wall s", "CPU s", "rate (wall)"],
         [
             [
                 "voxelise 640x480 frame",
                 res["voxelise_frame_s"],
                 f"{res['voxelise_points_per_s']:.3g} pts/s",
             ],
-            [f"union of 2 x {voxels} voxels", res["union_s"], ""],
-            [f"difference of 2 x {voxels} voxels", res["difference_s"], ""],
+            [f"union of 2 x {voxels} voxels", res["union_s"], res["union_cpu_s"], ""],
+            [
+                f"difference of 2 x {voxels} voxels",
+                res["difference_s"],
+                res["difference_cpu_s"],
+                "",
+            ],
             [
                 f"membership of {voxels} keys",
                 res["membership_s"],
+                res["membership_cpu_s"],
                 f"{res['membership_queries_per_s']:.3g} /s",
             ],
             [
                 f"27-neighbour test of {voxels} voxels",
                 res["neighbour27_s"],
+                res["neighbour27_cpu_s"],
                 f"{res['neighbour27_queries_per_s']:.3g} /s",
             ],
         ],

@@ -12,13 +12,22 @@ from dovsg.geometry.camera import backproject
 from dovsg.geometry.voxels import VoxelSet, pack
 from dovsg.types import Intrinsics
 
+CPU: dict[str, float] = {}
 
-def _best_of(fn: Callable[[], Any], repeats: int) -> float:
-    best = float("inf")
+
+def _best_of(fn: Callable[[], Any], repeats: int, name: str = "") -> float:
+    """Best wall time of ``repeats`` runs; the best process CPU time goes to ``CPU[name]``.
+
+    On a shared machine the CPU time is the steadier number (numpy runs on one core here).
+    """
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         best = min(best, time.perf_counter() - t)
+        best_cpu = min(best_cpu, time.process_time() - c)
+    if name:
+        CPU[name] = best_cpu
     return best
 
 
@@ -36,7 +45,7 @@ def run_geometry_bench(
         pts, flat = backproject(depth, intr, pose=pose)
         return VoxelSet.from_points(pts, rgb[flat], size=voxel_size)
 
-    t_frame = _best_of(voxelise_frame, repeats)
+    t_frame = _best_of(voxelise_frame, repeats, "voxelise_frame_cpu_s")
     frame_voxels = len(voxelise_frame())
 
     # Two n-voxel sets, ~45 % occupied cubes shifted by half their width (half overlap).
@@ -50,10 +59,10 @@ def run_geometry_bench(
         return VoxelSet.from_keys(keys, cols, size=voxel_size)
 
     a, b = draw(0), draw(extent // 2)
-    t_union = _best_of(lambda: a.union(b), repeats)
-    t_diff = _best_of(lambda: a.difference(b), repeats)
-    t_member = _best_of(lambda: b.contains_keys(a.keys), repeats)
-    t_nb = _best_of(lambda: a.has_neighbour(b), repeats)
+    t_union = _best_of(lambda: a.union(b), repeats, "union_cpu_s")
+    t_diff = _best_of(lambda: a.difference(b), repeats, "difference_cpu_s")
+    t_member = _best_of(lambda: b.contains_keys(a.keys), repeats, "membership_cpu_s")
+    t_nb = _best_of(lambda: a.has_neighbour(b), repeats, "neighbour27_cpu_s")
     return {
         "voxel_size_m": voxel_size,
         "frame_points": 640 * 480,
@@ -68,5 +77,7 @@ def run_geometry_bench(
         "membership_queries_per_s": len(a) / t_member,
         "neighbour27_s": t_nb,
         "neighbour27_queries_per_s": len(a) / t_nb,
+        "neighbour27_queries_per_cpu_s": len(a) / CPU["neighbour27_cpu_s"],
+        **CPU,
         "repeats": repeats,
     }

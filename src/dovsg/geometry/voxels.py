@@ -341,17 +341,26 @@ class VoxelSet:
 
     # ---- set algebra ------------------------------------------------------------------
     def union(self, other: VoxelSet) -> VoxelSet:
-        """All voxels of both; shared voxels add counts and average colours by count."""
+        """All voxels of both; shared voxels add counts and average colours by count.
+
+        Both key arrays are sorted, so this is a merge (one sorted search of ``other`` in
+        ``self`` and an insert), not a re-sort of the concatenation.
+        """
         self._check(other)
-        keys = np.concatenate([self.keys, other.keys])
-        counts = np.concatenate([self.counts, other.counts])
-        sums = np.concatenate(
-            [
-                self.colours.astype(np.float64) * self.counts[:, None],
-                other.colours.astype(np.float64) * other.counts[:, None],
-            ]
+        found, idx = sorted_lookup(self.keys, other.keys)
+        counts = self.counts.copy()
+        sums = self.colours.astype(np.float64) * self.counts[:, None]
+        shared = idx[found]  # unique, since other's keys are
+        counts[shared] += other.counts[found]
+        sums[shared] += other.colours[found].astype(np.float64) * other.counts[found, None]
+        new = ~found
+        at = np.searchsorted(self.keys, other.keys[new])
+        keys = np.insert(self.keys, at, other.keys[new])
+        counts = np.insert(counts, at, other.counts[new])
+        sums = np.insert(
+            sums, at, other.colours[new].astype(np.float64) * other.counts[new, None], axis=0
         )
-        return VoxelSet._make(*_reduce(keys, sums, counts), self.size)
+        return VoxelSet._make(keys, sums, counts, self.size)
 
     def merge(self, other: VoxelSet) -> VoxelSet:
         """Alias of :meth:`union` (the fusion step's name for it)."""
