@@ -257,3 +257,19 @@ def test_writer_killed_mid_save_leaves_previous_version_loadable(tmp_path: Path)
     store = MemoryStore(root)
     v = store.commit(Snapshot(om, build_graph(om)), "after the crash")
     assert v == store.versions()[-1] and not any((root / "tmp").iterdir())  # ... swept by the next
+
+
+def test_write_map_builds_the_graph_and_versions(tmp_path: Path) -> None:
+    from dovsg.config import Config
+    from dovsg.memory import write_map
+
+    om = object_map()
+    cfg = Config()
+    assert write_map(tmp_path / "m", om, cfg, report={"frames": 3}, message="dovsg map scan") == 1
+    assert write_map(tmp_path / "m", om, cfg) == 2
+    snap = load_memory(tmp_path / "m", 2)
+    assert snap.graph.parent("mug") == "table" and snap.graph.edges["mug"].version == 2
+    assert snap.config["graph"]["footprint_cover"] == cfg.graph.footprint_cover
+    info = MemoryStore(tmp_path / "m").info(1)
+    assert info.report == {"frames": 3} and info.message == "dovsg map scan"
+    assert MemoryStore(tmp_path / "m").info(2).counts["objects_changed"] == 0

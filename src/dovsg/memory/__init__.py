@@ -7,11 +7,19 @@ Typical use::
                     extras={"reloc": keyframe_db.to_arrays()}, config=cfg.to_dict(),
                     message="initial map")
     snap = load_memory("room.mem")            # latest; load_memory(path, version=1) for older
+    write_map("room.mem", object_map, cfg, report=summary)   # builds the graph, stores a version
 """
 
 from dovsg.memory.codec import Keyframe
 from dovsg.memory.errors import SCHEMA_VERSION, CorruptStoreError, NewerSchemaError, StoreError
-from dovsg.memory.store import MemoryStore, Snapshot, VersionInfo, load_memory, save_memory
+from dovsg.memory.store import (
+    MemoryStore,
+    Snapshot,
+    VersionInfo,
+    load_memory,
+    save_memory,
+    write_map,
+)
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -24,4 +32,5 @@ __all__ = [
     "VersionInfo",
     "load_memory",
     "save_memory",
+    "write_map",
 ]

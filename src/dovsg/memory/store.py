@@ -362,3 +362,27 @@ def load_memory(
 ) -> Snapshot:
     """A version of the memory at ``path`` (the latest by default)."""
     return MemoryStore(path).load(version, keyframes=keyframes)
+
+
+def write_map(
+    path: str | Path,
+    objects: ObjectMap,
+    config: Any,
+    *,
+    keyframes: Sequence[Keyframe] = (),
+    extras: dict[str, tuple[dict[str, NDArray[Any]], dict[str, Any]]] | None = None,
+    report: Any = None,
+    message: str = "map",
+) -> int:
+    """A freshly mapped room as a new version: builds its scene graph and stores everything.
+
+    ``config`` is the :class:`~dovsg.config.Config` used (its graph rules build the graph and
+    its ``to_dict()`` is stored). Returns the version number.
+    """
+    from dovsg.graph.build import build_graph
+
+    store = MemoryStore.create(path)
+    version = (store.latest() or 0) + 1
+    graph = build_graph(objects, config, version=version)
+    snap = Snapshot(objects, graph, list(keyframes), dict(extras or {}), config.to_dict())
+    return store.commit(snap, message, report)
