@@ -283,6 +283,27 @@ class ChangeConfig:
     delta_z_colour_m: float = param(0.01, "release", "smaller gap if the colour changed too")
     delta_colour: float = param(0.1, "release", "RGB distance in [0,1]")
     object_removed_fraction: float = param(0.5, "release", "objects losing more are deleted")
+    removal_edge_jump_m: float = param(0.05, "ours", "depth jump that marks a silhouette")
+    removal_edge_margin_px: int = param(
+        2, "ours", "no removal next to depth edges: silhouette voxels project onto the background"
+    )
+    removal_depth_max_m: float = param(
+        4.0, "ours", "seeing through needs only a clearly farther surface; noise ~4 cm at 4 m"
+    )
+    removal_keep_radius_vox: int = param(
+        1, "ours", "keep voxels the view still observes within this many voxels (grazing angles)"
+    )
+    removal_keep_footprints: float = param(
+        1.5, "ours", "... or within this many pixel footprints (z / f) at the voxel's depth"
+    )
+    removal_keep_radius_max_vox: int = param(4, "ours", "cap of that radius (4 cm at 1 cm)")
+    moved_min_m: float = param(
+        0.03, "ours", "a kept object whose centroid shifts more is reported moved (minor >= 5 cm)"
+    )
+    reid_visual_min: float = param(
+        0.8, "ours", "cosine of visual features for a new object to take a removed one's id"
+    )
+    reid_text_min: float = param(0.9, "ours", "label agreement when the labels differ in name")
 
 
 @dataclass

@@ -1,0 +1,200 @@
+"""Obsolete-voxel removal (method step 11): stored voxels the new views see through.
+
+Every stored voxel is projected into each relocalised view. Where the view observes a surface
+*farther* than the voxel's own depth, the voxel is no longer there. Each voxel is compared with
+its own depth (the release compared the pixel's front-most voxel, so everything behind it was
+deleted too). A voxel behind a nearer observed surface (dz < 0) is hidden, not evidence of
+absence, and is kept. Only pixels with valid depth, away from depth edges (ours: a voxel on a
+silhouette projects onto the background by sub-pixel error) and outside the robot and held-object
+masks take part. Pure numpy; one vectorised pass per view.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dovsg.config import Config
+from dovsg.geometry.camera import backproject, project
+from dovsg.geometry.voxels import VoxelSet, point_keys
+from dovsg.mapping.lifting import depth_edges
+from dovsg.mapping.objects import MapObject, ObjectMap
+from dovsg.types import RGBDFrame
+
+
+@dataclass(frozen=True)
+class RemovalThresholds:
+    """The method's deletion rule, from ``config.change`` and ``config.scan``."""
+
+    delta_z_m: float
+    delta_z_colour_m: float
+    delta_colour: float
+    depth_min_m: float
+    depth_max_m: float
+    edge_jump_m: float
+    edge_margin_px: int
+    voxel_size_m: float
+    keep_radius_vox: int
+    keep_footprints: float
+    keep_radius_max_vox: int
+
+    @classmethod
+    def of(cls, cfg: Config) -> RemovalThresholds:
+        c = cfg.change
+        return cls(
+            c.delta_z_m,
+            c.delta_z_colour_m,
+            c.delta_colour,
+            cfg.scan.depth_min_m,
+            max(cfg.scan.depth_max_m, c.removal_depth_max_m),
+            c.removal_edge_jump_m,
+            c.removal_edge_margin_px,
+            cfg.voxel.size_m,
+            c.removal_keep_radius_vox,
+            c.removal_keep_footprints,
+            c.removal_keep_radius_max_vox,
+        )
+
+
+def obsolete_in_view(
+    centres: NDArray[np.float64],
+    colours: NDArray[np.float32],
+    view: RGBDFrame,
+    th: RemovalThresholds,
+) -> NDArray[np.bool_]:
+    """(N,) bool: voxels (world centres, RGB in [0, 1]) that the posed ``view`` sees through."""
+    if view.pose is None:
+        raise ValueError(f"view {view.frame_id} has no pose: relocalise it first")
+    n = centres.shape[0]
+    out = np.zeros(n, dtype=bool)
+    if n == 0:
+        return out
+    intr = view.intrinsics
+    uv, z, inside = project(centres, intr, view.pose)
+    idx = np.flatnonzero(inside)
+    if idx.size == 0:
+        return out
+    u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, intr.width - 1)
+    v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, intr.height - 1)
+    depth = np.asarray(view.depth, dtype=np.float32)
+    with np.errstate(invalid="ignore"):
+        usable = np.isfinite(depth) & (depth >= th.depth_min_m) & (depth <= th.depth_max_m)
+    usable &= ~view.excluded_mask
+    if th.edge_margin_px > 0:
+        usable &= ~depth_edges(depth, th.edge_jump_m, th.edge_margin_px)
+    ok = usable[v, u]
+    idx, u, v = idx[ok], u[ok], v[ok]
+    dz = depth[v, u].astype(np.float64) - z[idx]
+    observed = view.rgb[v, u].astype(np.float32) / np.float32(255.0)
+    cdist = np.linalg.norm(observed - colours[idx], axis=1)
+    gone = (dz > th.delta_z_m) | ((dz > th.delta_z_colour_m) & (cdist > th.delta_colour))
+    cand = idx[gone]
+    if cand.size and th.keep_radius_vox >= 0:
+        # ours: a voxel centre floats up to half a voxel off its surface, so at grazing angles
+        # the ray through it meets the surface centimetres behind (h / sin(angle)); a voxel the
+        # view still observes a point at (within keep_radius voxels) is not seen through
+        pts, _ = backproject(depth, intr, mask=usable, pose=view.pose)
+        seen = VoxelSet.from_points(pts, size=th.voxel_size_m)
+        # the observed points are one pixel footprint (z / f) apart, more on slanted surfaces:
+        # the radius grows with depth (keep_footprints pixels), at least keep_radius_vox
+        footprint = z[cand] / min(intr.fx, intr.fy)
+        radius = np.clip(
+            np.ceil(th.keep_footprints * footprint / th.voxel_size_m),
+            th.keep_radius_vox,
+            max(th.keep_radius_vox, th.keep_radius_max_vox),
+        ).astype(np.int64)
+        keep = np.zeros(cand.size, dtype=bool)
+        cand_keys = point_keys(centres[cand], th.voxel_size_m)
+        for r in np.unique(radius):
+            sel = radius == r
+            probe = VoxelSet.from_keys(cand_keys[sel], size=seen.size)
+            near = probe.has_neighbour(seen, int(r))
+            keep[sel] = near[probe.lookup(cand_keys[sel])]
+        cand = cand[~keep]
+    out[cand] = True
+    return out
+
+
+@dataclass
+class RemovalOutcome:
+    """What removal did. ``objects`` is a new map (the input map is not modified)."""
+
+    objects: ObjectMap
+    voxels_removed: dict[str, int] = field(default_factory=dict)
+    voxels_before: dict[str, int] = field(default_factory=dict)
+    deleted: dict[str, MapObject] = field(default_factory=dict)
+
+    @property
+    def touched(self) -> set[str]:
+        """Ids of objects that lost voxels (deleted ones included)."""
+        return {oid for oid, k in self.voxels_removed.items() if k > 0}
+
+
+def obsolete_mask(
+    objects: ObjectMap, views: Sequence[RGBDFrame], th: RemovalThresholds
+) -> tuple[list[str], NDArray[np.int64], NDArray[np.bool_]]:
+    """All stored voxels at once: (object ids, owner row per voxel, obsolete per voxel)."""
+    objs = [o for o in objects if len(o.voxels)]
+    ids = [o.id for o in objs]
+    if not objs:
+        return ids, np.zeros(0, np.int64), np.zeros(0, bool)
+    centres = np.concatenate([o.voxels.centres() for o in objs])
+    colours = np.concatenate([o.voxels.colours for o in objs]).astype(np.float32)
+    owner = np.repeat(np.arange(len(objs)), [len(o.voxels) for o in objs])
+    gone = np.zeros(centres.shape[0], dtype=bool)
+    for view in views:
+        gone |= obsolete_in_view(centres, colours, view, th)
+    return ids, owner, gone
+
+
+def remove_obsolete(objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config) -> RemovalOutcome:
+    """Drop the voxels the views see through; delete objects losing more than
+    ``change.object_removed_fraction`` of their voxels (kept aside in ``deleted``)."""
+    th = RemovalThresholds.of(cfg)
+    ids, owner, gone = obsolete_mask(objects, views, th)
+    n_before = np.bincount(owner, minlength=len(ids))
+    n_gone = np.bincount(owner, weights=gone, minlength=len(ids)).astype(np.int64)
+    out = ObjectMap(next_index=objects.next_index)
+    result = RemovalOutcome(out)
+    starts = np.concatenate(([0], np.cumsum(n_before)))
+    by_id = {oid: k for k, oid in enumerate(ids)}
+    for obj in objects:
+        k = by_id.get(obj.id)
+        if k is None:  # an empty object: nothing to see through
+            out.add(obj)
+            continue
+        result.voxels_before[obj.id] = int(n_before[k])
+        result.voxels_removed[obj.id] = int(n_gone[k])
+        if n_gone[k] == 0:
+            out.add(obj)
+            continue
+        if n_gone[k] > cfg.change.object_removed_fraction * n_before[k]:
+            result.deleted[obj.id] = obj
+            continue
+        keep = ~gone[starts[k] : starts[k + 1]]
+        out.add(
+            MapObject(
+                obj.id,
+                obj.label,
+                obj.voxels.select(keep),
+                obj.visual_feature,
+                obj.text_feature,
+                obj.n_detections,
+                dict(obj.label_votes),
+                obj.is_part,
+                dict(obj.meta),
+            )
+        )
+    return result
+
+
+__all__ = [
+    "RemovalOutcome",
+    "RemovalThresholds",
+    "obsolete_in_view",
+    "obsolete_mask",
+    "remove_obsolete",
+]
