@@ -254,3 +254,13 @@ def test_fingers_cannot_pass_through_a_mug_wider_than_the_gripper():
         down = robot.move_arm_pose(gripper_down_pose(in_base(robot, body) - np.array([0, 0, 0.03])))
         assert not down.ok and down.collision is not None and down.collision.label == "mug"
         assert not robot.close_gripper()
+
+
+def test_teleport_moves_both_poses_and_refuses_collisions(world):
+    robot = SimRobot(world, cfg=small_cfg(), start=(-1.0, 0.0, 0.0))
+    robot.teleport((-0.5, -1.0, 1.0))
+    np.testing.assert_allclose(robot.true_base_pose(), robot.base_pose())
+    np.testing.assert_allclose(robot.true_base_pose()[:2, 3], (-0.5, -1.0))
+    with pytest.raises(RobotError, match="cannot teleport"):
+        robot.teleport((1.2, 0.0, 0.0))  # into the table
+    np.testing.assert_allclose(robot.true_base_pose()[:2, 3], (-0.5, -1.0))

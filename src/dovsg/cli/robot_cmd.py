@@ -108,9 +108,13 @@ def bench_robot(
     out: Path = typer.Option(Path("benchmarks/results/robot.json"), "--json", help="Output JSON."),
     seeds: int = typer.Option(200, help="Seeded robots per drift statistic."),
     pick_seeds: int = typer.Option(20, help="Seeded pick-and-place runs."),
+    reloc: bool = typer.Option(
+        True, "--reloc/--no-reloc", help="Also relocalise drifted observations (~1-2 min)."
+    ),
 ) -> None:
-    """Odometry drift per path, swept-collision/IK/capture speed, pick-and-place success."""
+    """Odometry drift per path, swept-collision/IK/capture speed, pick-and-place success,
+    closed-loop relocalisation of drifted observations."""
     from dovsg.sim.robot_bench import run_bench
 
-    doc = run_bench(resolve_config(ctx), out, seeds=seeds, pick_seeds=pick_seeds)
+    doc = run_bench(resolve_config(ctx), out, seeds=seeds, pick_seeds=pick_seeds, reloc=reloc)
     emit_json(doc)

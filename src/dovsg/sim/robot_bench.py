@@ -4,7 +4,8 @@ Drift: many seeded robots drive the same commands (1 m straight, 3 m straight, a
 loop); the gap between the reported and the true end pose, RMS over seeds. Speed: swept
 collision checks per metre of path, IK solves, observation captures (9 views) at two
 resolutions, and the scripted pick-and-place end to end, with its success rate over seeds
-(each seed drifts differently, so the robot stops at a different place each time).
+(each seed drifts differently, so the robot stops at a different place each time). Closed
+loop: how far the relocaliser brings the drifted base pose back.
 """
 
 from __future__ import annotations
@@ -128,13 +129,17 @@ def robot_speed(cfg: Config, seeds: int) -> dict[str, Any]:
     return out
 
 
-def run_bench(cfg: Config, out: Path, *, seeds: int = 200, pick_seeds: int = 20) -> dict[str, Any]:
+def run_bench(
+    cfg: Config, out: Path, *, seeds: int = 200, pick_seeds: int = 20, reloc: bool = True
+) -> dict[str, Any]:
     drift = drift_statistics(cfg, seeds)
     speed = robot_speed(cfg, pick_seeds)
+    loop = closed_loop_reloc(cfg) if reloc else []
     results: dict[str, Any] = {
         "drift_seeds": seeds,
         "drift": drift,
         **speed,
+        "closed_loop_reloc": loop,
         "peak_rss_mb": round(peak_rss_mb(), 1),
     }
     doc = bench_document("robot", results, cfg)
@@ -154,5 +159,87 @@ def run_bench(cfg: Config, out: Path, *, seeds: int = 200, pick_seeds: int = 20)
     )
     md += f"\n{seeds} seeds; drift parameters in the `robot` config section.\n\n## Speed\n\n"
     md += markdown_table(["measure", "value"], [[k, v] for k, v in speed.items()])
+    if loop:
+        md += "\n## Closed loop: odometry vs relocalised base pose (320x240 views)\n\n"
+        md += markdown_table(
+            ["stop", "odometry error (m)", "reloc ok", "reloc error (m)", "reloc error (deg)", "s"],
+            [
+                [
+                    r["stop"],
+                    r["odometry_error_m"],
+                    r["reloc_ok"],
+                    r.get("reloc_error_m"),
+                    r.get("reloc_error_deg"),
+                    r["reloc_s"],
+                ]
+                for r in loop
+            ],
+        )
     write_bench(out, doc, md)
     return doc
+
+
+MAP_STOPS = [
+    (-0.8, -0.6, 0.0),
+    (-0.8, -0.6, 1.2),
+    (0.0, -1.0, 0.6),
+    (-1.2, 0.3, 0.3),
+    (-1.0, 0.0, -0.8),
+]
+QUERY_PATH = [Waypoint(0.2, -0.9), Waypoint(-0.3, -0.2, 0.9), Waypoint(-1.0, -0.3, 0.0)]
+
+
+def closed_loop_reloc(cfg: Config, width: int = 320, height: int = 240) -> list[dict[str, Any]]:
+    """Odometry error vs relocalisation error of SimRobot observations.
+
+    A mapping pass captures the nine views at a few stops and keeps their true camera poses
+    (what a mapped scan provides); the robot then drives with drift, observes, and the
+    feature relocaliser (``dovsg.slam.reloc``) estimates its base pose from the views,
+    ``camera_to_base`` and the ``base_pose_guess`` prior.
+    """
+    from dovsg.io import open_dataset
+    from dovsg.sim.robot_demo import pick_place_world
+    from dovsg.sim.sim_robot import SimRobot
+    from dovsg.sim.world import SimWorld
+    from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase
+
+    cfg = copy.deepcopy(cfg)
+    cfg.robot.observation_width, cfg.robot.observation_height = width, height
+    rows: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp, SimWorld(pick_place_world()) as world:
+        world.settle(cfg.sim.settle_steps)
+        robot = SimRobot(world, cfg=cfg, start=MAP_STOPS[0])
+        keyframes = []
+        for k, stop in enumerate(MAP_STOPS):
+            robot.teleport(stop)
+            obs = robot.capture_observations(Path(tmp) / f"map-{k}")
+            keyframes += [
+                f.with_pose(robot.true_base_pose() @ f.camera_to_base)
+                for f in obs.frames
+                if f.camera_to_base is not None
+            ]
+        reloc = FeatureRelocaliser(KeyframeDatabase.build(keyframes, cfg.reloc), cfg.reloc)
+        robot.teleport(MAP_STOPS[0])
+        for i, wp in enumerate(QUERY_PATH):
+            if not robot.move_base([wp]).ok:
+                continue
+            robot.capture_observations(Path(tmp) / f"query-{i}")
+            ds = open_dataset(Path(tmp) / f"query-{i}")
+            views = [ds.frame(j) for j in range(len(ds))]
+            t = time.perf_counter()
+            result = reloc.relocalise(views)
+            seconds = time.perf_counter() - t
+            true, est = robot.true_base_pose(), robot.base_pose()
+            row: dict[str, Any] = {
+                "stop": i,
+                "odometry_error_m": round(float(np.linalg.norm(est[:2, 3] - true[:2, 3])), 4),
+                "reloc_ok": result.ok,
+                "reloc_s": round(seconds, 2),
+            }
+            if result.ok and result.base_pose is not None:
+                b = result.base_pose
+                cos = (np.trace(b[:3, :3].T @ true[:3, :3]) - 1) / 2
+                row["reloc_error_m"] = round(float(np.linalg.norm(b[:2, 3] - true[:2, 3])), 4)
+                row["reloc_error_deg"] = round(float(np.degrees(np.arccos(np.clip(cos, -1, 1)))), 3)
+            rows.append(row)
+    return rows

@@ -208,6 +208,18 @@ class SimRobot:
         """Replace the odometry estimate (after relocalisation)."""
         self._estimate = matrix_to_pose(check_pose(base_to_world, "base_to_world"))
 
+    def teleport(self, pose: XYYaw) -> None:
+        """Simulator only: put the robot at ``(x, y, yaw)`` and make the estimate agree
+        (setting up scenarios, mapping passes). Refused where the robot would collide."""
+        before = self._true, self._estimate
+        self._true = self._estimate = (float(pose[0]), float(pose[1]), wrap(float(pose[2])))
+        self._apply_pose()
+        hit = self._hit_at_current(arm_only=False)
+        if hit is not None:
+            self._true, self._estimate = before
+            self._apply_pose()
+            raise RobotError(f"cannot teleport to {pose}: {hit.describe()}")
+
     def true_base_pose(self) -> Pose:
         """The ground-truth base pose: for metrics and tests only, never for the method."""
         return pose_to_matrix(*self._true)
