@@ -184,16 +184,35 @@ class MappingConfig:
         "ours",
         "subsample masks to ~2 pixels per voxel edge at their far depth; 0 = all pixels",
     )
+    lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
+    lift_edge_margin_px: int = param(
+        0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"
+    )
+
+
+@dataclass
+class GeometricConfig:
+    """Class-agnostic segmentation of real RGB-D frames without models (perception=geometric)."""
+
+    pixel_stride: int = param(2, "ours", "segment at half resolution; masks are upsampled")
+    plane_distance_m: float = param(0.02, "ours", "RANSAC inlier distance of a large plane")
+    plane_iterations: int = param(300, "ours", "RANSAC iterations per plane")
+    max_planes: int = param(6, "ours", "planes removed per frame at most")
+    min_plane_fraction: float = param(0.06, "ours", "a plane must hold this share of the points")
+    min_plane_area_m2: float = param(0.15, "ours", "smaller plane pieces (a box lid) are objects")
+    horizontal_deg: float = param(15.0, "ours", "normal within this of up: floor or table top")
+    vertical_deg: float = param(15.0, "ours", "normal within this of horizontal: wall")
+    floor_height_m: float = param(0.15, "release", "a horizontal plane below this is the floor")
+    edge_abs_m: float = param(0.02, "ours", "neighbouring pixels farther apart are not connected")
+    edge_rel: float = param(0.02, "ours", "plus this share of the depth (noise grows with it)")
+    colour_delta: float = param(18.0, "ours", "CIE Lab distance that separates neighbours")
+    min_segment_px: int = param(60, "ours", "segments smaller than this (working pixels) drop")
 
 
 @dataclass
 class GraphConfig:
     floor_height_m: float = param(0.15, "release", "lowest point below this: on the floor")
     footprint_cover: float = param(0.6, "release", "share of XY footprint a supporter must cover")
-    lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
-    lift_edge_margin_px: int = param(
-        0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"
-    )
     max_support_gap_m: float = param(
         0.10, "ours", "a cup on a shelf is not 'on' the table 1 m below"
     )
@@ -469,6 +488,7 @@ class Config:
     classes: ClassesConfig = field(default_factory=ClassesConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
+    geometric: GeometricConfig = field(default_factory=GeometricConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
     reloc: RelocConfig = field(default_factory=RelocConfig)
     change: ChangeConfig = field(default_factory=ChangeConfig)

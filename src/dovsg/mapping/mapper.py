@@ -86,6 +86,7 @@ class Mapper:
         self.warnings: Counter[str] = Counter()
         self.skipped: Counter[str] = Counter()
         self._extents: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        self._dirty: set[str] = set(self.map.ids())
         self._parts = set(config.classes.parts)
         self._floor_like = set(config.classes.floor_like)
 
@@ -192,11 +193,13 @@ class Mapper:
                 obj = table.objects[j]
                 fuse(obj, det)
                 self._extents.pop(obj.id, None)
+                self._dirty.add(obj.id)
                 report.fused += 1
             else:
                 obj = new_object(self.map.new_id(), det)
                 self.map.add(obj)
                 self._extents[obj.id] = (det.lo, det.hi)
+                self._dirty.add(obj.id)
                 report.created += 1
 
     def integrate(self, frame: RGBDFrame, detections: Sequence[Detection]) -> FrameReport:
@@ -209,11 +212,18 @@ class Mapper:
             self.denoise()
         return report
 
-    def denoise(self) -> None:
-        """Denoise every object; objects left under the voxel minimum are dropped."""
+    def denoise(self, everything: bool = False) -> None:
+        """Denoise the objects changed since the last pass (all with ``everything``).
+
+        Objects untouched since their last denoising are skipped (ours): they were already
+        reduced to their largest cluster, so the periodic pass costs what changed, not the
+        map size. Objects left under the voxel minimum are dropped.
+        """
         for obj in self.map:
-            denoise_object(obj, self.cfg)
-            self._extents.pop(obj.id, None)
+            if everything or obj.id in self._dirty:
+                denoise_object(obj, self.cfg)
+                self._extents.pop(obj.id, None)
+        self._dirty.clear()
         filter_objects(self.map, self.cfg.min_voxels, 0)
 
     # ---- end of scan ------------------------------------------------------------------
@@ -229,7 +239,7 @@ class Mapper:
         moved = resolve_ownership(self.map)
         merges = merge_similar(self.map, self.cfg)
         moved += resolve_ownership(self.map)
-        self.denoise()
+        self.denoise(everything=True)
         removed = filter_objects(self.map, self.cfg.min_voxels, need)
         self._extents.clear()
         for obj in self.map:
