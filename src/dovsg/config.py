@@ -234,6 +234,9 @@ class GraphConfig:
     leaf_parts: list[str] = param(
         ["handle", "knob"], "ours", "parts that may belong to other parts and never parent anything"
     )
+    inside_rim_allowance_m: float = param(
+        0.01, "ours", "a container's interior reaches this far above its rim (fruit in a bowl)"
+    )
     query_link_min_ratio: float = param(
         0.9, "ours", "'A on B': a B candidate must score this share of the best B to count"
     )

@@ -118,3 +118,19 @@ def test_thin_object_on_a_container_top_is_on_not_inside() -> None:
     )
     assert g.parent("h") == "stand"
     assert (g.parent("phone"), g.edges["phone"].relation) == ("stand", Relation.ON)
+
+
+def test_fruit_heaped_a_little_above_the_rim_is_still_inside() -> None:
+    bowl = box_voxels((0, 0, 0.8), (0.2, 0.2, 0.88), 0.01, open_top_shell=True)
+    table = box_voxels((-0.5, -0.5, 0.78), (0.7, 0.7, 0.8), 0.01)
+    low = box_voxels((0.05, 0.05, 0.81), (0.12, 0.12, 0.89), 0.01)  # 1 cm above the rim
+    high = box_voxels((0.05, 0.05, 0.81), (0.12, 0.12, 0.93), 0.01)  # 5 cm above it
+    for fruit, rel in ((low, Relation.INSIDE), (high, Relation.ON)):
+        g = build_graph(
+            [
+                MapObject("t", "table", table),
+                MapObject("b", "bowl", bowl),
+                MapObject("f", "lemon", fruit),
+            ]
+        )
+        assert (g.parent("f"), g.edges["f"].relation) == ("b", rel)

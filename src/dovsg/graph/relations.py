@@ -6,7 +6,8 @@ For an object X the parent edge is chosen in this order:
    ``belong_radius_m``; ties go to the closer object (a handle's drawer front is closer than
    the cabinet around it).
 2. **inside**: the innermost (smallest hull) container holding >= ``inside_ratio`` of X's voxels
-   in its 3-D hull, with X's bottom more than ``support_contact_tol_m`` below the container's
+   in its 3-D hull (swept ``inside_rim_allowance_m`` upwards: fruit heaped in a bowl
+   protrudes a little), with X's bottom more than ``support_contact_tol_m`` below the container's
    top (a thin phone lying on a TV stand's top shares its voxel row, yet is on it).
    Containers are the config's container classes plus every object owning a part.
 3. **on** a supporter: an object below X whose surface under X is at most
@@ -212,7 +213,7 @@ class RelationRules:
         info = self.infos[oid]
         best: tuple[float, tuple[int, int, str]] | None = None
         best_id = None
-        for cid in self._near_3d(oid, 0.0):
+        for cid in self._near_3d(oid, self.cfg.inside_rim_allowance_m):
             c = self.infos[cid]
             if cid not in containers or not c.rank < info.rank:
                 continue
@@ -221,10 +222,11 @@ class RelationRules:
                 continue
             pts = self.shape(oid).centres
             # cheap bound first: the hull lies inside the container's box
-            in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi)), axis=1)
+            lift = np.array([0.0, 0.0, self.cfg.inside_rim_allowance_m])
+            in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi) + lift), axis=1)
             if in_box.mean() < self.cfg.inside_ratio:
                 continue
-            hull = self.shape(cid).hull
+            hull = self.shape(cid).container_hull(self.cfg.inside_rim_allowance_m)
             if hull.contains(pts[in_box]).sum() < self.cfg.inside_ratio * len(pts) - _EPS:
                 continue
             key = (hull.volume, c.rank)

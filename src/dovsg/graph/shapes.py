@@ -138,13 +138,19 @@ class Hull:
 _CUBE = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
 
 
-def volume_hull(centres: NDArray[np.float64], voxel: float) -> Hull:
-    """Convex hull of the cubes of the voxels (never degenerate: each voxel has volume)."""
+def volume_hull(centres: NDArray[np.float64], voxel: float, lift: float = 0.0) -> Hull:
+    """Convex hull of the cubes of the voxels (never degenerate: each voxel has volume).
+
+    ``lift`` > 0 also sweeps the hull that far upwards (a container's interior reaching a
+    little above its rim).
+    """
     try:
         vertices = centres[ConvexHull(centres).vertices]
     except (QhullError, ValueError):  # coplanar / collinear / too few centres
         vertices = centres
     corners = (vertices[:, None, :] + _CUBE[None, :, :] * (voxel / 2)).reshape(-1, 3)
+    if lift > 0:
+        corners = np.concatenate([corners, corners + np.array([0.0, 0.0, lift])])
     hull = ConvexHull(corners)
     return Hull(hull.equations[:, :3].copy(), hull.equations[:, 3].copy(), float(hull.volume))
 
@@ -212,6 +218,15 @@ class ObjectShape:
     @cached_property
     def hull(self) -> Hull:
         return volume_hull(self.centres, self.voxel)
+
+    def container_hull(self, lift: float) -> Hull:
+        """The hull swept ``lift`` upwards (cached per value)."""
+        key = f"hull+{lift!r}"
+        h = self._cache.get(key)
+        if not isinstance(h, Hull):
+            h = volume_hull(self.centres, self.voxel, lift)
+            self._cache[key] = h
+        return h
 
     @cached_property
     def kdtree(self) -> cKDTree:
