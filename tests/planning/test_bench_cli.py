@@ -42,6 +42,10 @@ def sim_run(tmp_path):
         "level": "minor",
     }
     (trial / "trial.json").write_text(json.dumps(doc))
+    (trial / "change").mkdir()
+    graph = {"nodes": [{"id": "floor", "label": "floor"}, {"id": "b1", "label": "mug"},
+                       {"id": "b2", "label": "table"}], "edges": []}  # fmt: skip
+    (trial / "change" / "scene_graph.json").write_text(json.dumps(graph))
     return tmp_path / "run"
 
 
@@ -73,6 +77,7 @@ def test_shipped_set_loads():
 def test_trial_cases(sim_run):
     (case,) = trial_cases(sim_run)
     assert case.set == "simulator" and case.tags == ("minor",)
+    assert case.labels == ("mug", "table")
     assert len(case.expected) == 8
 
 
@@ -98,8 +103,10 @@ class _Flaky:
 
     def __init__(self, gone_on="lemon"):
         self.gone_on = gone_on
+        self.labels_seen = []
 
     def plan(self, instruction, labels=()):
+        self.labels_seen.append(tuple(labels))
         if self.gone_on in instruction:
             raise PlannerUnavailable("server went away")
         if "cup" in instruction:
@@ -133,6 +140,14 @@ def test_budget_limits_model_back_ends(small_set, sim_run):
     )  # fmt: skip
     # a zero budget still scores each set's first case
     assert doc["evaluated"]["local"] == {"handwritten": 1, "simulator": 1}
+
+
+def test_simulator_cases_pass_their_labels(small_set, sim_run):
+    flaky = _Flaky(gone_on="nothing")
+    run_planner_benchmark(
+        Config(), ["local"], instructions=small_set, sim_run=sim_run, make=lambda n: flaky
+    )
+    assert flaky.labels_seen == [(), (), ("mug", "table")]
 
 
 def test_classify_failure():

@@ -52,6 +52,7 @@ class Case:
     instruction: str
     expected: Plan
     tags: tuple[str, ...] = ()
+    labels: tuple[str, ...] = ()  # the memory's labels, passed to the planner
 
 
 def load_cases(lines: Iterable[str], set_name: str, origin: str) -> list[Case]:
@@ -88,11 +89,19 @@ def handwritten_cases(path: str | Path | None = None) -> list[Case]:
 
 
 def trial_cases(folder: str | Path) -> list[Case]:
-    """Instruction and ground-truth plan of every ``trials/*/trial.json`` under ``folder``."""
+    """Instruction and ground-truth plan of every ``trials/*/trial.json`` under ``folder``.
+
+    The labels of the trial's scene graph (``change/scene_graph.json``, the world the robot
+    maps) stand in for the memory, so model back ends see the names they can ground.
+    """
+    from dovsg.planning.memory_labels import read_memory_labels
+
     cases = []
     for path in sorted(Path(folder).rglob("trial.json")):
         doc = json.loads(path.read_text(encoding="utf-8"))
         rel = path.parent.relative_to(folder).parts
+        graph = path.parent / "change" / "scene_graph.json"
+        labels = tuple(read_memory_labels(graph)) if graph.is_file() else ()
         cases.append(
             Case(
                 "/".join(p for p in rel if p != "trials"),
@@ -100,6 +109,7 @@ def trial_cases(folder: str | Path) -> list[Case]:
                 doc["instruction"],
                 validate_plan(doc["plan"]),
                 (doc.get("level", ""),),
+                labels,
             )
         )
     return cases
@@ -163,7 +173,7 @@ def evaluate(
         plan: Plan | None = None
         error = None
         try:
-            plan = planner.plan(case.instruction)
+            plan = planner.plan(case.instruction, case.labels)
         except PlannerUnavailable:
             raise
         except DovsgError as exc:
