@@ -475,6 +475,11 @@ class RobotConfig:
     arm_object_contact_m: float = param(
         0.003, "ours", "the arm may touch objects (grasping) but not pass this deep into them"
     )
+    arm_line_step_m: float = param(0.01, "ours", "IK samples along a straight-line TCP move")
+    arm_line_step_deg: float = param(5.0, "ours", "IK samples along its change of orientation")
+    arm_line_max_joint_step_rad: float = param(
+        0.3, "ours", "a bigger joint jump between line samples is a configuration flip"
+    )
     release_settle_steps: int = param(240, "ours", "physics steps after opening (1 s at 240 Hz)")
     observation_width: int = param(0, "ours", "observation image width; 0: the description's")
     observation_height: int = param(0, "ours", "observation image height; 0: the description's")

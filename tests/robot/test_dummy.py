@@ -37,7 +37,8 @@ def test_pick_and_place_moves_the_object():
     robot = DummyRobot(objects={"mug": (0.5, 0.0, 0.75)})
     tcp = np.eye(4)
     tcp[:3, 3] = (0.5, 0.0, 0.75)
-    assert robot.move_arm_pose(tcp).ok
+    assert robot.move_arm_line(tcp).ok
+    np.testing.assert_allclose(robot.tcp_pose(), tcp)
     assert robot.close_gripper() and robot.is_holding() and robot.held_object == "mug"
     assert robot.move_base([Waypoint(1.0, 1.0)]).ok
     robot.open_gripper()

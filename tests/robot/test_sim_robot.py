@@ -264,3 +264,31 @@ def test_teleport_moves_both_poses_and_refuses_collisions(world):
     with pytest.raises(RobotError, match="cannot teleport"):
         robot.teleport((1.2, 0.0, 0.0))  # into the table
     np.testing.assert_allclose(robot.true_base_pose()[:2, 3], (-0.5, -1.0))
+
+
+def test_line_moves_keep_the_tcp_on_the_segment(world, monkeypatch):
+    cfg = small_cfg(drift=False)
+    robot = SimRobot(world, cfg=cfg, start=(0.40, 0.0, 0.0))
+    a = gripper_down_pose([0.45, -0.15, 0.95], 0.0)
+    b = gripper_down_pose([0.45, 0.15, 0.80], 0.3)
+    assert robot.move_arm_pose(a).ok
+    seen: list[np.ndarray] = []
+    check = robot._hit_at_current
+
+    def record(arm_only: bool):
+        seen.append(robot.tcp_pose()[:3, 3].copy())
+        return check(arm_only)
+
+    monkeypatch.setattr(robot, "_hit_at_current", record)
+    assert robot.move_arm_line(b).ok
+    pts = np.array(seen)
+    assert len(pts) >= 30  # 34 cm in 1 cm steps
+    ab = b[:3, 3] - a[:3, 3]
+    s = (pts - a[:3, 3]) @ ab / (ab @ ab)
+    off_line = np.linalg.norm(pts - (a[:3, 3] + s[:, None] * ab), axis=1)
+    assert off_line.max() < 2 * cfg.robot.ik_position_tol_m
+    assert np.all(np.diff(s) > 0)  # monotonic along the segment
+    np.testing.assert_allclose(robot.tcp_pose()[:3, 3], b[:3, 3], atol=cfg.robot.ik_position_tol_m)
+    monkeypatch.undo()
+    through = robot.move_arm_line(gripper_down_pose(in_base(robot, [0.9, -0.2, 0.65]), 0.0))
+    assert not through.ok  # through the table top: no IK on the far side, or a collision

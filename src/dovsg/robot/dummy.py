@@ -186,6 +186,10 @@ class DummyRobot:
         self._carry()
         return MotionResult(True)
 
+    def move_arm_line(self, tcp_to_base: Pose) -> MotionResult:
+        """No kinematics here: a straight line ends where a pose move does."""
+        return self.move_arm_pose(tcp_to_base)
+
     def tcp_pose(self) -> Pose:
         return np.asarray(self._tcp).copy()
 

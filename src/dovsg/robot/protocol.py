@@ -106,6 +106,10 @@ class Robot(Protocol):
         """Put the grasp centre (TCP) at ``tcp_to_base`` (gripper z = approach direction)."""
         ...
 
+    def move_arm_line(self, tcp_to_base: Pose) -> MotionResult:
+        """Like :meth:`move_arm_pose`, with the TCP on a straight line (approach, lift)."""
+        ...
+
     def tcp_pose(self) -> Pose:
         """The grasp centre in the base frame (4x4)."""
         ...

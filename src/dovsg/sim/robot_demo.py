@@ -128,9 +128,9 @@ def pick_and_place(
     grasp = gripper_down_pose(_in_base(robot, [c[0], c[1], hi[2] - grasp_depth_m]), yaw)
     for name, result in (
         ("approach", lambda: robot.move_arm_pose(above)),
-        ("descend", lambda: robot.move_arm_pose(grasp)),
+        ("descend", lambda: robot.move_arm_line(grasp)),
         ("grasp", robot.close_gripper),
-        ("lift", lambda: robot.move_arm_pose(above)),
+        ("lift", lambda: robot.move_arm_line(above)),
         ("stow", lambda: robot.move_arm_joints(robot.description.home_joints)),
         ("drive to the container", lambda: robot.move_base(place_stops)),
     ):
@@ -143,7 +143,7 @@ def pick_and_place(
     low = gripper_down_pose(_in_base(robot, [c[0], c[1], hi[2] + release_above_m]), yaw)
     for name, result in (
         ("over the container", lambda: robot.move_arm_pose(over)),
-        ("lower", lambda: robot.move_arm_pose(low)),
+        ("lower", lambda: robot.move_arm_line(low)),
     ):
         if not rep.record(name, result()):
             return rep

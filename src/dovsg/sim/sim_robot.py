@@ -435,8 +435,13 @@ class SimRobot:
         self._apply_pose()
         return MotionResult(True)
 
-    def solve_ik(self, tcp_to_base: Pose) -> tuple[float, ...] | None:
-        """Joint values that put the TCP at ``tcp_to_base``, or None (within the tolerances)."""
+    def solve_ik(
+        self, tcp_to_base: Pose, seed: Sequence[float] | None = None
+    ) -> tuple[float, ...] | None:
+        """Joint values that put the TCP at ``tcp_to_base``, or None (within the tolerances).
+
+        The first attempt starts from ``seed`` (default: where the arm is).
+        """
         p, c, rc = self.world.p, self.world.client, self.cfg.robot
         target_tcp = self.true_base_pose() @ check_pose(tcp_to_base, "tcp_to_base")
         target = target_tcp @ np.linalg.inv(self._desc.tcp_to_gripper)
@@ -445,22 +450,23 @@ class SimRobot:
         ranges = [hi - lo for lo, hi in zip(lower, upper, strict=True)]
         index = {j: k for k, j in enumerate(self._movable)}
         best: tuple[float, tuple[float, ...]] = (np.inf, self._joints)
-        # seeds: where the arm is, the home pose, then jittered copies of the best so far
-        # (PyBullet's IK is local; a deterministic jitter keeps runs reproducible)
+        # seeds: the given one (where the arm is), the home pose, then jittered copies of the
+        # best so far (PyBullet's IK is local; a deterministic jitter keeps runs reproducible)
         jitter = np.random.default_rng([self.seed, 77])
+        first = tuple(self._joints if seed is None else (float(v) for v in seed))
         try:
             for attempt in range(rc.ik_attempts):
                 if attempt == 0:
-                    seed = tuple(self._joints)
+                    start = first
                 elif attempt == 1:
-                    seed = tuple(self._desc.home_joints)
+                    start = tuple(self._desc.home_joints)
                 else:
-                    seed = tuple(np.asarray(best[1]) + jitter.normal(0.0, 0.3, self._desc.dof))
-                self._apply_pose(joints=seed)
+                    start = tuple(np.asarray(best[1]) + jitter.normal(0.0, 0.3, self._desc.dof))
+                self._apply_pose(joints=start)
                 rest = [0.0] * len(self._movable)
-                for j, v in zip(self._arm_j, seed, strict=True):
+                for j, v in zip(self._arm_j, start, strict=True):
                     rest[index[j]] = float(v)
-                joints = seed
+                joints = start
                 for _ in range(2):  # a second pass from the first answer tightens it
                     sol = p.calculateInverseKinematics(
                         self.arm_uid,
@@ -509,6 +515,49 @@ class SimRobot:
                 )
             return MotionResult(False, "no inverse-kinematics solution within tolerance")
         return self.move_arm_joints(joints)
+
+    def move_arm_line(self, tcp_to_base: Pose) -> MotionResult:
+        """Move the TCP along a straight line (and a slerp of its orientation) to the target.
+
+        IK every ``robot.arm_line_step_m`` / ``arm_line_step_deg``, each solution seeded with
+        the previous one; a joint jump above ``arm_line_max_joint_step_rad`` between samples
+        (the arm flipping configuration) or a collision refuses the motion before it starts.
+        """
+        from scipy.spatial.transform import Rotation, Slerp
+
+        rc = self.cfg.robot
+        target = check_pose(tcp_to_base, "tcp_to_base")
+        start = self.tcp_pose()
+        dist = float(np.linalg.norm(target[:3, 3] - start[:3, 3]))
+        cos = (np.trace(start[:3, :3].T @ target[:3, :3]) - 1) / 2
+        angle = float(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        n = max(1, int(np.ceil(max(dist / rc.arm_line_step_m, angle / rc.arm_line_step_deg))))
+        slerp = Slerp([0.0, 1.0], Rotation.from_matrix([start[:3, :3], target[:3, :3]]))
+        path: list[tuple[float, ...]] = []
+        previous = self._joints
+        for k, s in enumerate(np.arange(1, n + 1) / n):
+            pose = np.eye(4)
+            pose[:3, :3] = slerp([s]).as_matrix()[0]
+            pose[:3, 3] = (1 - s) * start[:3, 3] + s * target[:3, 3]
+            joints = self.solve_ik(pose, seed=previous)
+            if joints is None:
+                return MotionResult(False, f"no IK solution along the line at {k + 1}/{n}")
+            jump = float(np.max(np.abs(np.subtract(joints, previous))))
+            if jump > rc.arm_line_max_joint_step_rad:
+                return MotionResult(False, f"the arm would flip along the line ({jump:.2f} rad)")
+            path.append(joints)
+            previous = joints
+        try:
+            for joints in path:
+                self._apply_pose(joints=joints)
+                hit = self._hit_at_current(arm_only=True)
+                if hit is not None:
+                    return MotionResult(False, f"arm motion refused: {hit.describe()}", hit)
+        finally:
+            self._apply_pose()
+        self._joints = path[-1]
+        self._apply_pose()
+        return MotionResult(True)
 
     # ---- protocol: gripper -------------------------------------------------------------
     def _set_fingers(self, value: float) -> None:
