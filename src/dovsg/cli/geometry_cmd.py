@@ -92,6 +92,7 @@ def bench_geometry(
             [
                 "voxelise 640x480 frame",
                 res["voxelise_frame_s"],
+                res["voxelise_frame_cpu_s"],
                 f"{res['voxelise_points_per_s']:.3g} pts/s",
             ],
             [f"union of 2 x {voxels} voxels", res["union_s"], res["union_cpu_s"], ""],
