@@ -1,0 +1,1 @@
+"""Pictures and viewer exports of the memory (matplotlib PNGs; rerun recordings)."""
