@@ -307,7 +307,10 @@ class ChangeConfig:
     object_removed_fraction: float = param(0.5, "release", "objects losing more are deleted")
     removal_edge_jump_m: float = param(0.05, "ours", "depth jump that marks a silhouette")
     removal_edge_margin_px: int = param(
-        2, "ours", "no removal next to depth edges: silhouette voxels project onto the background"
+        0, "ours", "no removal this close to depth edges (off: the window below does it better)"
+    )
+    removal_window_px: int = param(
+        1, "ours", "compare with the nearest surface within this many pixels (silhouettes)"
     )
     removal_depth_max_m: float = param(
         4.0, "ours", "seeing through needs only a clearly farther surface; noise ~4 cm at 4 m"
@@ -321,6 +324,15 @@ class ChangeConfig:
     removal_keep_radius_max_vox: int = param(4, "ours", "cap of that radius (4 cm at 1 cm)")
     moved_min_m: float = param(
         0.03, "ours", "a kept object whose centroid shifts more is reported moved (minor >= 5 cm)"
+    )
+    moved_removed_fraction: float = param(
+        0.2, "ours", "... and the update removed this share of its voxels"
+    )
+    moved_added_fraction: float = param(
+        0.3, "ours", "... or added this share more than a voxel from its old voxels"
+    )
+    appeared_seen_empty_fraction: float = param(
+        0.3, "ours", "a new object appeared if stored views saw through this share of it"
     )
     reid_visual_min: float = param(
         0.8, "ours", "cosine of visual features for a new object to take a removed one's id"

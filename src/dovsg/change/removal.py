@@ -4,9 +4,9 @@ Every stored voxel is projected into each relocalised view. Where the view obser
 *farther* than the voxel's own depth, the voxel is no longer there. Each voxel is compared with
 its own depth (the release compared the pixel's front-most voxel, so everything behind it was
 deleted too). A voxel behind a nearer observed surface (dz < 0) is hidden, not evidence of
-absence, and is kept. Only pixels with valid depth, away from depth edges (ours: a voxel on a
-silhouette projects onto the background by sub-pixel error) and outside the robot and held-object
-masks take part. Pure numpy; one vectorised pass per view.
+absence, and is kept. Only pixels with valid depth outside the robot and held-object masks take
+part; the nearest surface in a small pixel window is used (ours: a voxel on a silhouette projects
+onto the background by a pixel of pose error). Pure numpy; one vectorised pass per view.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,6 +39,7 @@ class RemovalThresholds:
     edge_margin_px: int
     voxel_size_m: float
     keep_radius_vox: int
+    window_px: int
     keep_footprints: float
     keep_radius_max_vox: int
 
@@ -54,6 +56,7 @@ class RemovalThresholds:
             c.removal_edge_margin_px,
             cfg.voxel.size_m,
             c.removal_keep_radius_vox,
+            c.removal_window_px,
             c.removal_keep_footprints,
             c.removal_keep_radius_max_vox,
         )
@@ -87,7 +90,16 @@ def obsolete_in_view(
         usable &= ~depth_edges(depth, th.edge_jump_m, th.edge_margin_px)
     ok = usable[v, u]
     idx, u, v = idx[ok], u[ok], v[ok]
-    dz = depth[v, u].astype(np.float64) - z[idx]
+    nearest: NDArray[np.float32] = depth
+    if th.window_px > 0:
+        # ours: the nearest valid surface in a small window must lie behind the voxel, so a
+        # silhouette voxel a pixel off (pose error) is not seen through the object's edge
+        k = 2 * th.window_px + 1
+        nearest = np.asarray(
+            cv2.erode(np.where(usable, depth, np.inf).astype(np.float32), np.ones((k, k))),
+            dtype=np.float32,
+        )
+    dz = nearest[v, u].astype(np.float64) - z[idx]
     observed = view.rgb[v, u].astype(np.float32) / np.float32(255.0)
     cdist = np.linalg.norm(observed - colours[idx], axis=1)
     gone = (dz > th.delta_z_m) | ((dz > th.delta_z_colour_m) & (cdist > th.delta_colour))
@@ -150,6 +162,25 @@ def obsolete_mask(
     return ids, owner, gone
 
 
+def seen_empty_before(
+    centres: NDArray[np.float64],
+    colours: NDArray[np.float32],
+    keyframes: Sequence[RGBDFrame],
+    th: RemovalThresholds,
+) -> NDArray[np.bool_]:
+    """(N,) bool: points that some earlier view saw through (the space was empty then).
+
+    The same test as removal, run backwards: a new object whose voxels the stored keyframes
+    saw through appeared; one the keyframes never saw (occluded, out of view) was only found.
+    """
+    out = np.zeros(centres.shape[0], dtype=bool)
+    for kf in keyframes:
+        if kf.pose is None or not project(centres, kf.intrinsics, kf.pose)[2].any():
+            continue
+        out |= obsolete_in_view(centres, colours, kf, th)
+    return out
+
+
 def remove_obsolete(objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config) -> RemovalOutcome:
     """Drop the voxels the views see through; delete objects losing more than
     ``change.object_removed_fraction`` of their voxels (kept aside in ``deleted``)."""
@@ -197,4 +228,5 @@ __all__ = [
     "obsolete_in_view",
     "obsolete_mask",
     "remove_obsolete",
+    "seen_empty_before",
 ]

@@ -1,0 +1,181 @@
+"""What changed between two object maps: re-identification of moved objects and the change list.
+
+Pure core (numpy only). An object removed in one place whose label and visual features match an
+object created by this update elsewhere is the same object: the new one takes its id and the
+change is ``moved``. A surviving object is ``moved`` when its centroid shifted by more than
+``change.moved_min_m`` *and* the update either took a real share of its voxels away or added a
+real share far from its old voxels (a bare centroid shift also happens when a table is merely
+seen from a new side). Created objects left unmatched ``appeared``; lost ones were ``removed``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from collections.abc import Set as AbstractSet
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dovsg.config import ChangeConfig
+from dovsg.mapping.objects import MapObject, ObjectMap
+
+MOVED, APPEARED, REMOVED = "moved", "appeared", "removed"
+FOUND = "found"
+"""Not a scene change: an object first mapped now in a place no stored view had seen."""
+
+
+def _cos(a: NDArray[np.float32] | None, b: NDArray[np.float32] | None) -> float | None:
+    if a is None or b is None or a.shape != b.shape:
+        return None
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na == 0 or nb == 0:
+        return None
+    return float(np.dot(a, b) / (na * nb))
+
+
+def same_kind(old: MapObject, new: MapObject, cfg: ChangeConfig) -> float | None:
+    """Re-identification score (visual cosine) or None when the two cannot be one object."""
+    if old.is_part != new.is_part:
+        return None
+    if old.label != new.label:
+        t = _cos(old.text_feature, new.text_feature)
+        if t is None or t < cfg.reid_text_min:
+            return None
+    v = _cos(old.visual_feature, new.visual_feature)
+    if v is None:
+        return 0.0 if old.label == new.label else None
+    return v if v >= cfg.reid_visual_min else None
+
+
+def reidentify(
+    lost: Iterable[MapObject], created: Iterable[MapObject], cfg: ChangeConfig
+) -> dict[str, str]:
+    """created id -> lost id, greedily by score (each side used once)."""
+    lost_l, created_l = list(lost), list(created)
+    pairs = []
+    for i, o in enumerate(lost_l):
+        for j, n in enumerate(created_l):
+            s = same_kind(o, n, cfg)
+            if s is not None:
+                pairs.append((s, i, j))
+    pairs.sort(key=lambda p: (-p[0], p[1], p[2]))
+    used_i: set[int] = set()
+    used_j: set[int] = set()
+    out: dict[str, str] = {}
+    for _, i, j in pairs:
+        if i in used_i or j in used_j:
+            continue
+        used_i.add(i)
+        used_j.add(j)
+        out[created_l[j].id] = lost_l[i].id
+    return out
+
+
+def rename(objects: ObjectMap, renames: dict[str, str]) -> None:
+    """Give objects their re-identified ids (in place; ids never collide: the old are gone)."""
+    for new_id, old_id in renames.items():
+        obj = objects.remove(new_id)
+        objects.add(replace(obj, id=old_id))
+
+
+@dataclass
+class Change:
+    object: str
+    label: str
+    kind: str
+    old_centroid: list[float] | None
+    new_centroid: list[float] | None
+    evidence: dict[str, Any] = field(default_factory=dict)
+
+
+def _far_added(old: MapObject, new: MapObject) -> int:
+    """Voxels of ``new`` more than one voxel from every voxel of ``old``."""
+    return int((~new.voxels.has_neighbour(old.voxels)).sum())
+
+
+def detect_changes(
+    old: ObjectMap,
+    new: ObjectMap,
+    voxels_removed: dict[str, int],
+    reidentified: set[str],
+    cfg: ChangeConfig,
+    found_only: AbstractSet[str] = frozenset(),
+) -> list[Change]:
+    """The change list between the maps before and after an update (ids already re-identified).
+
+    New objects in ``found_only`` get kind :data:`FOUND` (see :func:`promote_contents`)."""
+    out: list[Change] = []
+    for oid in sorted(set(old.ids()) | set(new.ids()), key=lambda s: (len(s), s)):
+        a = old.objects.get(oid)
+        b = new.objects.get(oid)
+        if a is None and b is not None:
+            ev = {"voxels": len(b.voxels)}
+            if "seen_empty_before" in b.meta:
+                ev["seen_empty_before"] = b.meta["seen_empty_before"]
+            kind = FOUND if oid in found_only else APPEARED
+            out.append(Change(oid, b.label, kind, None, b.centroid().tolist(), ev))
+        elif b is None and a is not None:
+            out.append(
+                Change(
+                    oid,
+                    a.label,
+                    REMOVED,
+                    a.centroid().tolist(),
+                    None,
+                    {"voxels_removed": int(voxels_removed.get(oid, len(a.voxels)))},
+                )
+            )
+        elif a is not None and b is not None and len(a.voxels) and len(b.voxels):
+            shift = float(np.linalg.norm(b.centroid() - a.centroid()))
+            removed = int(voxels_removed.get(oid, 0))
+            added = _far_added(a, b)
+            strong = (
+                oid in reidentified
+                or removed >= cfg.moved_removed_fraction * len(a.voxels)
+                or added >= cfg.moved_added_fraction * len(b.voxels)
+            )
+            if shift > cfg.moved_min_m and strong:
+                out.append(
+                    Change(
+                        oid,
+                        b.label,
+                        MOVED,
+                        a.centroid().tolist(),
+                        b.centroid().tolist(),
+                        {
+                            "voxels_removed": removed,
+                            "voxels_added": added,
+                            "shift_m": round(shift, 4),
+                            "reidentified": oid in reidentified,
+                        },
+                    )
+                )
+    return out
+
+
+def promote_contents(changes: list[Change], graph: Any) -> list[Change]:
+    """Found objects inside or on something that moved now appeared (an opened drawer's
+    contents: no stored view could see through the closed drawer)."""
+    moved = {c.object for c in changes if c.kind == MOVED}
+    out = []
+    for c in changes:
+        if c.kind == FOUND and any(a in moved for a in graph.ancestors(c.object)):
+            c = replace(c, kind=APPEARED, evidence={**c.evidence, "container_moved": True})
+        out.append(c)
+    return out
+
+
+__all__ = [
+    "APPEARED",
+    "FOUND",
+    "MOVED",
+    "REMOVED",
+    "Change",
+    "detect_changes",
+    "promote_contents",
+    "reidentify",
+    "rename",
+    "same_kind",
+]

@@ -1,0 +1,344 @@
+"""The local memory update (method steps 10-13) for one observation folder.
+
+relocalise every observation (refuse on any failure: nothing is written) -> remove obsolete
+voxels -> perception on the new views only -> fuse into the existing objects (new objects need
+``mapping.min_detections_update`` detections) -> re-identify moved objects -> the changed-object
+set -> local scene-graph update -> a new memory version holding the new views as keyframes and
+the change report.
+
+:func:`update_objects` is the pure part (posed views + a perception callable in, new map and
+change list out); :func:`update_memory` adds the store and relocalisation around it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dovsg.change.detect import (
+    Change,
+    detect_changes,
+    promote_contents,
+    reidentify,
+    rename,
+)
+from dovsg.change.removal import (
+    RemovalOutcome,
+    RemovalThresholds,
+    remove_obsolete,
+    seen_empty_before,
+)
+from dovsg.change.report import change_report
+from dovsg.config import Config
+from dovsg.errors import DatasetError, DovsgError
+from dovsg.graph import changed_object_ids, update_graph
+from dovsg.graph.scene_graph import SceneGraph
+from dovsg.mapping.mapper import Mapper
+from dovsg.mapping.objects import MapObject, ObjectMap
+from dovsg.perception.base import Detection
+from dovsg.types import RGBDFrame
+
+log = logging.getLogger(__name__)
+
+FramePerception = Callable[[RGBDFrame], list[Detection]]
+RELOC_EXTRA = "reloc"
+
+
+class UpdateRefused(DovsgError):
+    """The update cannot be applied (relocalisation failed); the memory was not touched."""
+
+    def __init__(self, message: str, report: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.report = report
+
+
+def copy_objects(objects: ObjectMap) -> ObjectMap:
+    """A map whose objects can be fused into without touching ``objects`` (voxels are immutable)."""
+    out = ObjectMap(next_index=objects.next_index)
+    for o in objects:
+        out.add(replace(o, label_votes=dict(o.label_votes), meta=dict(o.meta)))
+    return out
+
+
+@dataclass
+class ObjectUpdate:
+    objects: ObjectMap
+    changes: list[Change]
+    removal: RemovalOutcome
+    changed_ids: set[str]
+    created: list[str] = field(default_factory=list)
+    reidentified: dict[str, str] = field(default_factory=dict)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def update_objects(
+    objects: ObjectMap,
+    views: Sequence[RGBDFrame],
+    perceive: FramePerception | Sequence[FramePerception],
+    cfg: Config,
+    held: Sequence[MapObject] = (),
+    keyframes: Sequence[RGBDFrame] = (),
+) -> ObjectUpdate:
+    """Steps 11-12 and the change list on posed ``views`` (``objects`` is not modified).
+
+    ``perceive`` is one callable or one per view. ``held`` are objects kept aside (picked up or
+    placed by the robot): they may be re-identified like removed ones. ``keyframes`` (the stored
+    views, posed) tell an object that appeared (they saw through its place) from one that was
+    only found now; without them every new object counts as appeared.
+    """
+    per_view = list(perceive) if isinstance(perceive, Sequence) else [perceive] * len(views)
+    if len(per_view) != len(views):
+        raise ValueError(f"{len(per_view)} perception callables for {len(views)} views")
+    t0 = time.perf_counter()
+    removal = remove_obsolete(objects, views, cfg)
+    t1 = time.perf_counter()
+    mapper = Mapper(cfg, object_map=copy_objects(removal.objects), expected_frames=len(views))
+    before = set(mapper.map.ids())
+    t_perc = 0.0
+    for view, det_fn in zip(views, per_view, strict=True):
+        tp = time.perf_counter()
+        dets = det_fn(view)
+        t_perc += time.perf_counter() - tp
+        mapper.integrate(view, dets)
+    new_map, _ = mapper.finalize(cfg.mapping.min_detections_update)
+    t2 = time.perf_counter()
+    created = [oid for oid in new_map.ids() if oid not in before]
+    lost = [o for o in objects if o.id not in new_map]
+    lost += [h for h in held if h.id not in new_map and h.id not in objects]
+    renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
+    rename(new_map, renames)
+    old_with_held = copy_objects(objects)
+    for h in held:
+        if h.id not in old_with_held:
+            old_with_held.add(h)
+    th = RemovalThresholds.of(cfg)
+    found_only = set()
+    for cid in created:
+        if cid in renames or not keyframes:
+            continue
+        vox = new_map[cid].voxels
+        share = seen_empty_before(vox.centres(), vox.colours, keyframes, th).mean()
+        new_map[cid].meta["seen_empty_before"] = round(float(share), 3)
+        if share < cfg.change.appeared_seen_empty_fraction:
+            found_only.add(cid)
+    changes = detect_changes(
+        old_with_held,
+        new_map,
+        removal.voxels_removed,
+        set(renames.values()),
+        cfg.change,
+        found_only,
+    )
+    t3 = time.perf_counter()
+    return ObjectUpdate(
+        new_map,
+        changes,
+        removal,
+        changed_object_ids(objects, new_map),
+        [renames.get(c, c) for c in created],
+        {v: k for k, v in renames.items()},
+        {
+            "removal": t1 - t0,
+            "perception": t_perc,
+            "fusion": t2 - t1 - t_perc,
+            "changes": t3 - t2,
+        },
+    )
+
+
+# ---- observation folders ----------------------------------------------------------------
+def observation_folders(obs_dir: str | Path) -> list[Path]:
+    """``obs_dir`` itself when it is a scan folder, else its scan sub-folders (sorted)."""
+    root = Path(obs_dir)
+    if (root / "scan.json").is_file():
+        return [root]
+    if not root.is_dir():
+        raise DatasetError(root, "no such observation folder")
+    subs = sorted(p for p in root.iterdir() if (p / "scan.json").is_file())
+    if not subs:
+        raise DatasetError(root, "neither an observation folder (scan.json) nor a folder of them")
+    return subs
+
+
+@dataclass
+class Observation:
+    """One stop's views (poses stripped: they come from relocalisation) and its perception."""
+
+    folder: Path
+    views: list[RGBDFrame]
+    perceive: FramePerception | None
+
+
+def read_observations(
+    obs_dir: str | Path, cfg: Config, perception: str | None = "oracle"
+) -> list[Observation]:
+    from dovsg.io import open_dataset
+    from dovsg.mapping.run import build_perception
+
+    out = []
+    for folder in observation_folders(obs_dir):
+        reader = open_dataset(folder)
+        views = [reader.frame(i).with_pose(None) for i in range(len(reader))]
+        if not views:
+            raise DatasetError(folder, "the observation holds no views")
+        perceive = None if perception is None else build_perception(perception, reader, cfg)
+        out.append(Observation(folder, views, perceive))
+    return out
+
+
+def relocalise_observations(
+    observations: Sequence[Observation], relocaliser: Any
+) -> tuple[list[RGBDFrame], list[dict[str, Any]], str | None]:
+    """Posed views of every observation, the relocalisation summaries, and the first failure."""
+    posed: list[RGBDFrame] = []
+    summaries = []
+    failure = None
+    for obs in observations:
+        res = relocaliser.relocalise(obs.views)
+        summary = {"observation": obs.folder.name, **res.to_dict()}
+        summaries.append(summary)
+        if not res.ok:
+            failure = failure or (
+                f"{obs.folder}: relocalisation failed ({res.failure.reason.value}: "
+                f"{res.failure.message})"
+            )
+            continue
+        posed += [v.with_pose(p) for v, p in zip(obs.views, res.camera_poses, strict=True)]
+    return posed, summaries, failure
+
+
+def reloc_summary(summaries: list[dict[str, Any]]) -> dict[str, Any]:
+    """The change report's ``relocalisation`` entry: ok, worst fitness/rmse, per observation."""
+    ok = all(s.get("ok") for s in summaries)
+    fit = [s["fitness"] for s in summaries if "fitness" in s]
+    rmse = [s["rmse"] for s in summaries if "rmse" in s]
+    return {
+        "ok": ok,
+        "fitness": min(fit) if fit else None,
+        "rmse": max(rmse) if rmse else None,
+        "observations": summaries,
+    }
+
+
+# ---- the memory -------------------------------------------------------------------------
+def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
+    """The stored keyframe database (built from the keyframes when the memory has none)."""
+    from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase
+
+    extra = snapshot.extras.get(RELOC_EXTRA)
+    if extra is not None:
+        db = KeyframeDatabase.from_arrays(*extra)
+    else:
+        frames = [k.to_frame(i) for i, k in enumerate(snapshot.keyframes)]
+        db = KeyframeDatabase.build(frames, cfg.reloc)
+    return FeatureRelocaliser(db, cfg.reloc)
+
+
+@dataclass
+class MemoryUpdate:
+    version_from: int
+    version_to: int
+    report: dict[str, Any]
+    update: ObjectUpdate
+    graph: SceneGraph
+    seconds: dict[str, float]
+
+
+def update_memory(
+    memory: str | Path,
+    obs_dir: str | Path,
+    cfg: Config,
+    perception: str = "oracle",
+    relocaliser: Any = None,
+) -> MemoryUpdate:
+    """``dovsg update``: a new memory version from one observation folder (or a folder of them).
+
+    Raises :class:`UpdateRefused` (memory untouched) when any observation fails to relocalise.
+    """
+    from dovsg.change.held import HELD_EXTRA, held_objects
+    from dovsg.memory import MemoryStore
+    from dovsg.memory.codec import Keyframe
+
+    t0 = time.perf_counter()
+    store = MemoryStore(memory)
+    snap = store.load()
+    assert snap.version is not None
+    observations = read_observations(obs_dir, cfg, perception)
+    t_read = time.perf_counter()
+    reloc = relocaliser if relocaliser is not None else relocaliser_for(snap, cfg)
+    t_db = time.perf_counter()
+    posed, summaries, failure = relocalise_observations(observations, reloc)
+    t_reloc = time.perf_counter()
+    if failure is not None:
+        report = change_report(snap.version, None, [], reloc_summary(summaries), SceneGraph())
+        raise UpdateRefused(f"update refused, memory unchanged: {failure}", report)
+    perceivers: list[FramePerception] = []
+    for obs in observations:
+        assert obs.perceive is not None
+        perceivers += [obs.perceive] * len(obs.views)
+    held = held_objects(snap)
+    stored_views = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
+    upd = update_objects(
+        snap.objects, posed, perceivers, cfg, held=list(held.values()), keyframes=stored_views
+    )
+    version = snap.version + 1
+    t_map = time.perf_counter()
+    graph = update_graph(snap.graph, upd.objects, upd.changed_ids, cfg, version=version)
+    t_graph = time.perf_counter()
+    upd.changes = promote_contents(upd.changes, graph)
+    report = change_report(
+        snap.version, version, upd.changes, reloc_summary(summaries), graph, snap.graph
+    )
+    extras = dict(snap.extras)
+    still_held = {k: v for k, v in held.items() if k not in upd.objects}
+    if len(still_held) < len(held):  # placed objects seen again return to the map
+        from dovsg.change.held import encode_held
+
+        extras.pop(HELD_EXTRA, None)
+        if still_held:
+            extras[HELD_EXTRA] = encode_held(still_held)
+    keyframes = list(snap.keyframes) + [
+        replace(Keyframe.from_frame(v), id=f"v{version}-{v.observation_id or 'obs'}-{v.frame_id}")
+        for v in posed
+    ]
+    snap_new = replace(
+        snap, objects=upd.objects, graph=graph, keyframes=keyframes, extras=extras, version=None
+    )
+    got = store.commit(snap_new, f"update from {Path(obs_dir)}", report)
+    t_commit = time.perf_counter()
+    if got != version:  # another writer came first: the report names the real versions
+        report["version_to"] = got
+    seconds = {
+        "read": t_read - t0,
+        "reloc_database": t_db - t_read,
+        "relocalisation": t_reloc - t_db,
+        **upd.seconds,
+        "graph": t_graph - t_map,
+        "commit": t_commit - t_graph,
+        "total": t_commit - t0,
+    }
+    return MemoryUpdate(snap.version, got, report, upd, graph, seconds)
+
+
+def floats(a: Any) -> list[float]:
+    return [float(x) for x in np.asarray(a).reshape(-1)]
+
+
+__all__ = [
+    "MemoryUpdate",
+    "ObjectUpdate",
+    "Observation",
+    "UpdateRefused",
+    "copy_objects",
+    "observation_folders",
+    "read_observations",
+    "relocalise_observations",
+    "update_memory",
+    "update_objects",
+]

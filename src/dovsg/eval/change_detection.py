@@ -1,0 +1,143 @@
+"""Scene change detection accuracy (SCDA) against the simulator's change ground truth.
+
+Map objects are matched to simulator instances by voxel overlap, never by ids: the ground-truth
+voxels of each instance are the back-projected pixels of its instance masks (scan frames for
+the state before, observation views with their true poses for the state after). A reported
+change counts for a ground-truth change when its object matches the same instance and the kind
+agrees (``moved``, ``appeared``, ``removed``; side effects such as a drawer's contents are
+ground-truth changes of their own). Reported changes that match no ground-truth change are
+false changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dovsg.geometry.camera import backproject
+from dovsg.geometry.voxels import VoxelSet, point_keys
+from dovsg.mapping.objects import ObjectMap
+from dovsg.types import RGBDFrame
+
+
+def instance_voxels(
+    frames: Iterable[RGBDFrame],
+    masks: Iterable[np.ndarray],
+    names: dict[int, str],
+    size: float,
+    depth_max: float = 4.0,
+) -> dict[str, VoxelSet]:
+    """Ground-truth voxels per instance name from posed frames and their instance-id masks."""
+    keys, owners = [], []
+    for frame, mask in zip(frames, masks, strict=True):
+        if frame.pose is None:
+            continue
+        m = np.asarray(mask)
+        valid = (m > 0) & (frame.depth > 0) & (frame.depth <= depth_max)
+        pts, flat = backproject(frame.depth, frame.intrinsics, mask=valid, pose=frame.pose)
+        keys.append(point_keys(pts, size))
+        owners.append(m.reshape(-1)[flat].astype(np.int64))
+    if not keys:
+        return {}
+    k, o = np.concatenate(keys), np.concatenate(owners)
+    out: dict[str, VoxelSet] = {}
+    for inst in np.unique(o):
+        name = names.get(int(inst))
+        if name is None:
+            continue
+        vs = VoxelSet.from_keys(k[o == inst], size=size)
+        out[name] = vs if name not in out else out[name].union(vs)
+    return out
+
+
+def match_objects(
+    objects: ObjectMap, truth: dict[str, VoxelSet], min_overlap: float = 0.3
+) -> dict[str, str]:
+    """Map object id -> instance name with the largest share of the object's voxels within one
+    voxel of the instance's voxels (at least ``min_overlap``)."""
+    boxes = {n: v.bounds() for n, v in truth.items() if len(v)}
+    out: dict[str, str] = {}
+    for obj in objects:
+        if not len(obj.voxels):
+            continue
+        lo, hi = obj.voxels.bounds()
+        best, best_share = None, min_overlap
+        for name, (tlo, thi) in boxes.items():
+            if np.any(tlo > hi + 0.02) or np.any(thi < lo - 0.02):
+                continue
+            share = float(obj.voxels.has_neighbour(truth[name]).mean())
+            if share >= best_share:
+                best, best_share = name, share
+        if best is not None:
+            out[obj.id] = best
+    return out
+
+
+@dataclass
+class UpdateScore:
+    truth: list[tuple[str, str]]
+    detected: list[tuple[str, str]] = field(default_factory=list)
+    false: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def missed(self) -> list[tuple[str, str]]:
+        return [t for t in self.truth if t not in self.detected]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "truth": [list(t) for t in self.truth],
+            "detected": [list(t) for t in self.detected],
+            "missed": [list(t) for t in self.missed],
+            "false": self.false,
+        }
+
+
+def score_update(
+    reported: Sequence[dict[str, Any]],
+    truth: Sequence[dict[str, Any]],
+    old_match: dict[str, str],
+    new_match: dict[str, str],
+) -> UpdateScore:
+    """Compare a change report's ``changes`` with a ``change.json`` list."""
+    gt = [(str(t["object"]), str(t["kind"])) for t in truth]
+    score = UpdateScore(gt)
+    gt_set = set(gt)
+    for c in reported:
+        oid, kind = c["object"], c["kind"]
+        if kind == "removed":
+            cands = [old_match.get(oid)]
+        else:
+            cands = [new_match.get(oid), old_match.get(oid)]
+        hit = next((n for n in cands if n is not None and (n, kind) in gt_set), None)
+        if hit is None:
+            score.false.append(
+                {
+                    "object": oid,
+                    "label": c.get("label"),
+                    "kind": kind,
+                    "instance": next((n for n in cands if n), None),
+                }
+            )
+        elif (hit, kind) not in score.detected:
+            score.detected.append((hit, kind))
+    return score
+
+
+def scda(scores: Sequence[UpdateScore]) -> dict[str, Any]:
+    """Share of ground-truth changes detected, and false changes per update."""
+    n_truth = sum(len(s.truth) for s in scores)
+    n_hit = sum(len(s.detected) for s in scores)
+    n_false = sum(len(s.false) for s in scores)
+    return {
+        "scda": n_hit / n_truth if n_truth else None,
+        "truth_changes": n_truth,
+        "detected": n_hit,
+        "false_changes_per_update": n_false / len(scores) if scores else None,
+        "updates": len(scores),
+    }
+
+
+__all__ = ["UpdateScore", "instance_voxels", "match_objects", "scda", "score_update"]
