@@ -144,3 +144,24 @@ def test_deterministic():
     text = "grab the remote from the sofa and hand it to me, then go to the kitchen"
     assert decompose(text) == decompose(text)
     assert steps(decompose(text)) == [*bring("remote", "sofa"), ("Go to", "kitchen", None)]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("Please bring me the yellow towel hanging on the door.", bring("yellow towel", "door")),
+        ("Move the cup, which is on the table, to the sink.", move("cup", "sink", "table")),
+        ("Could you move the lamp off the desk and onto the floor?", move("lamp", "floor", "desk")),
+        (
+            "Take the mug to the kitchen and put it in the sink.",
+            [("Go to", "mug", None), ("Pick up", "mug", None), ("Go to", "sink", "kitchen"),
+             ("Place", "mug", "sink")],
+        ),
+        (
+            "Go to the fridge and get me a beer from it.",
+            [("Go to", "fridge", None), *bring("beer", "fridge")],
+        ),
+    ],
+)  # fmt: skip
+def test_participles_relatives_continuations_and_stops(text, expected):
+    assert steps(decompose(text)) == expected

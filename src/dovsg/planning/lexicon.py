@@ -134,7 +134,8 @@ PARTICLES = frozenset({"up", "down", "back", "over", "away", "out", "along"})
 RELATIVE_WORDS = frozenset(
     {"that", "which", "who", "is", "are", "was", "were", "sitting", "lying", "located",
      "placed", "kept", "resting", "standing", "currently", "right", "now", "stored", "left",
-     "found", "somewhere", "over", "there", "just"}
+     "found", "somewhere", "over", "there", "just", "hanging", "leaning", "waiting", "sat",
+     "stacked", "lies", "sits"}
 )  # fmt: skip
 
 DETERMINERS = frozenset(
