@@ -157,3 +157,17 @@ def test_losing_the_last_part_drops_container_status() -> None:
     del objs["knob"]
     g2 = update_graph(g, objs, ["knob"])
     assert (g2.parent("ball"), g2.edges["ball"].relation) == ("crate", Relation.ON)
+
+
+def test_update_from_a_graph_read_back_from_json() -> None:
+    # node boxes round-trip exactly through JSON, so a stored graph updates like a live one
+    layout = kitchen()
+    objs = dict(layout.objects)
+    g = SceneGraph.from_json(build_graph(objs).to_json())
+    t = np.eye(4)
+    t[:3, 3] = [0.3, 0.0, 0.0]
+    objs["mug"] = MapObject("mug", "mug", objs["mug"].voxels.transformed(t))
+    del objs["pen"]
+    g2 = update_graph(g, objs, ["mug", "pen"], version=5)
+    assert same(g2, build_graph(objs))
+    assert g2.parent("mug") == "table"
