@@ -224,6 +224,7 @@ def test_writer_killed_mid_save_leaves_previous_version_loadable(tmp_path: Path)
     save_memory(root, om, build_graph(om), keyframes=[keyframe(0)], message="v1")
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")}
     killed_mid_save = 0
+    last_mid_save = False
     for attempt, delay in enumerate((0.0, 0.05, 0.15)):
         before = MemoryStore(root).versions()
         proc = subprocess.Popen(
@@ -244,7 +245,8 @@ def test_writer_killed_mid_save_leaves_previous_version_loadable(tmp_path: Path)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         after = MemoryStore(root).versions()
-        if after == before:
+        last_mid_save = after == before
+        if last_mid_save:
             killed_mid_save += 1
         else:  # the kill came after publishing: the new version must be whole
             assert after == [*before, before[-1] + 1]
@@ -253,7 +255,8 @@ def test_writer_killed_mid_save_leaves_previous_version_loadable(tmp_path: Path)
         assert_same_objects(om, snap.objects)
         assert [k.id for k in snap.keyframes] == ["kf0"]
     assert killed_mid_save >= 1
-    assert any((root / "tmp").iterdir())  # debris of a killed writer ...
+    if last_mid_save:
+        assert any((root / "tmp").iterdir())  # debris of a killed writer ...
     store = MemoryStore(root)
     v = store.commit(Snapshot(om, build_graph(om)), "after the crash")
     assert v == store.versions()[-1] and not any((root / "tmp").iterdir())  # ... swept by the next
