@@ -117,3 +117,19 @@ def test_periodic_denoising_interval() -> None:
     assert Mapper(cfg).denoise_every == 20
     assert Mapper(cfg, expected_frames=600).denoise_every == 120
     assert Mapper(cfg, expected_frames=50).denoise_every == 20
+
+
+def test_hash_and_bruteforce_association_build_the_same_map(synthetic) -> None:
+    frames, masks = synthetic
+    maps = []
+    for method in ("hash", "kdtree"):
+        cfg = _config()
+        cfg.mapping.association = method
+        mapper = Mapper(cfg)
+        for frame, inst in zip(frames, masks, strict=True):
+            mapper.integrate(frame, _exact(inst))
+        maps.append(mapper.finalize()[0])
+    a, b = maps
+    assert a.ids() == b.ids()
+    for oid in a.ids():
+        assert a[oid].voxels.equals(b[oid].voxels) and a[oid].n_detections == b[oid].n_detections
