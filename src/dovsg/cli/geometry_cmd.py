@@ -128,6 +128,7 @@ def bench_odometry(
     frames: str = typer.Option("0:600:2", "--frames", help="START:STOP:STRIDE."),
     json_out: Path = typer.Option(..., "--json", help="Write the results JSON here."),
     baseline: bool = typer.Option(True, help="Also run plain frame-to-frame odometry."),
+    parallel: bool = typer.Option(False, help="Run the method and the baseline at once."),
 ) -> None:
     """ATE RMSE (after rigid alignment), frames/s and peak memory of pose estimation."""
     from dovsg.eval.benchio import bench_document, write_bench
@@ -135,7 +136,7 @@ def bench_odometry(
     from dovsg.slam.bench import odometry_markdown, run_odometry_bench
 
     cfg = resolve_config(ctx)
-    res = run_odometry_bench(open_dataset(data), frames, cfg.odometry, baseline)
+    res = run_odometry_bench(open_dataset(data), frames, cfg.odometry, baseline, parallel)
     doc = bench_document("odometry", res, cfg)
     write_bench(json_out, doc, odometry_markdown(res))
     emit_json(doc)

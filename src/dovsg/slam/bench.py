@@ -16,13 +16,15 @@ from dovsg.slam.evaluate import absolute_trajectory_error
 from dovsg.slam.tracker import track
 
 
-def _run(
-    reader: DatasetReader, indices: list[int], cfg: OdometryConfig, mode: str
-) -> dict[str, Any]:
+def _run(root: str, fmt: str, indices: list[int], cfg: OdometryConfig, mode: str) -> dict[str, Any]:
+    """One tracking run; also the body of a worker process (so it takes a path, not a reader)."""
+    from dovsg.io import open_dataset
+
+    reader = open_dataset(root, fmt)
     gt = np.array([reader.frame(i).pose for i in indices])
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     traj = track((reader.frame(i) for i in indices), cfg, mode=mode)
-    elapsed = time.perf_counter() - start
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     err = absolute_trajectory_error(traj.poses, gt)
     return {
         "ate_rmse_m": err.ate_rmse_m,
@@ -30,6 +32,9 @@ def _run(
         "ate_max_m": err.ate_max_m,
         "fps": len(indices) / elapsed,
         "seconds": elapsed,
+        "cpu_seconds": cpu,
+        "fps_per_cpu_second": len(indices) / cpu,
+        "peak_rss_mb": peak_rss_mb(),
         "keyframes": len(traj.keyframes),
         "loop_edges": traj.loop_edges,
         "tracking_failures": traj.tracking_failures,
@@ -41,33 +46,50 @@ def run_odometry_bench(
     selection: str,
     cfg: OdometryConfig,
     baseline: bool = True,
+    parallel: bool = False,
 ) -> dict[str, Any]:
     """The full method and (optionally) plain frame-to-frame odometry on the same frames.
 
     The baseline runs at full resolution like the number the issue quotes (7.2 cm, 2.2 fps).
-    ``peak_rss_mb`` is the process peak after the method's run (the baseline runs after it).
     Frame reading (JPEG/PNG decoding) counts in the time: it is part of the cost per frame.
+    ``parallel`` runs the two in separate processes at once (on a busy shared machine that
+    halves the wait; each run's CPU seconds stay comparable, its wall-clock fps less so).
+    ``peak_rss_mb`` is the peak of the process that ran the method.
     """
     if not reader.has_poses:
         raise DovsgError(f"{reader.root}: the odometry benchmark needs ground-truth poses")
     indices = list(FrameSelection.parse(selection).indices(len(reader)))
     if len(indices) < 3:
         raise DovsgError(f"frame range {selection!r} selects {len(indices)} frames; need >= 3")
-    method = _run(reader, indices, cfg, "keyframe")
+    root, fmt = str(reader.root), reader.format_name
+    base_cfg = replace(cfg, image_scale=1.0)
+    base: dict[str, Any] | None = None
+    if parallel and baseline:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=2) as pool:
+            fm = pool.submit(_run, root, fmt, indices, cfg, "keyframe")
+            fb = pool.submit(_run, root, fmt, indices, base_cfg, "frame")
+            method, base = fm.result(), fb.result()
+    else:
+        method = _run(root, fmt, indices, cfg, "keyframe")
+        if baseline:
+            base = _run(root, fmt, indices, base_cfg, "frame")
     results: dict[str, Any] = {
         "frames": len(indices),
         "selection": selection,
-        "dataset": str(reader.root),
+        "dataset": root,
+        "parallel": parallel,
         "ate_rmse_m": method["ate_rmse_m"],
         "fps": method["fps"],
-        "peak_rss_mb": peak_rss_mb(),
+        "peak_rss_mb": method["peak_rss_mb"],
         "method": method,
     }
-    if baseline:
-        base = _run(reader, indices, replace(cfg, image_scale=1.0), "frame")
+    if base is not None:
         results["baseline_frame_to_frame"] = base
         results["ate_ratio_vs_baseline"] = method["ate_rmse_m"] / base["ate_rmse_m"]
         results["fps_ratio_vs_baseline"] = method["fps"] / base["fps"]
+        results["cpu_ratio_vs_baseline"] = method["cpu_seconds"] / base["cpu_seconds"]
     return results
 
 
@@ -78,13 +100,23 @@ def odometry_markdown(results: dict[str, Any]) -> str:
     if "baseline_frame_to_frame" in results:
         rows.append(["frame-to-frame hybrid (baseline)", results["baseline_frame_to_frame"]])
     table = markdown_table(
-        ["method", "ATE RMSE (cm)", "median (cm)", "fps", "keyframes", "loop edges", "lost"],
+        [
+            "method",
+            "ATE RMSE (cm)",
+            "median (cm)",
+            "fps",
+            "CPU s",
+            "keyframes",
+            "loop edges",
+            "lost",
+        ],
         [
             [
                 name,
                 r["ate_rmse_m"] * 100,
                 r["ate_median_m"] * 100,
                 r["fps"],
+                r["cpu_seconds"],
                 r["keyframes"],
                 r["loop_edges"],
                 r["tracking_failures"],
