@@ -61,10 +61,10 @@ def box_intersection(a: NDArray[Any], b: NDArray[Any]) -> NDArray[np.float64]:
     """(N, M) intersection areas of pixel boxes x0, y0, x1, y1."""
     a64 = np.asarray(a, np.float64).reshape(-1, 4)
     b64 = np.asarray(b, np.float64).reshape(-1, 4)
-    lo = np.maximum(a64[:, None, :2], b64[None, :, :2])
-    hi = np.minimum(a64[:, None, 2:], b64[None, :, 2:])
-    wh = (hi - lo).clip(min=0)
-    return wh[..., 0] * wh[..., 1]
+    # per coordinate, so the temporaries are (N, M), not (N, M, 2)
+    iw = np.minimum(a64[:, None, 2], b64[None, :, 2]) - np.maximum(a64[:, None, 0], b64[None, :, 0])
+    ih = np.minimum(a64[:, None, 3], b64[None, :, 3]) - np.maximum(a64[:, None, 1], b64[None, :, 1])
+    return np.clip(iw, 0, None, out=iw) * np.clip(ih, 0, None, out=ih)
 
 
 def box_iou(a: NDArray[Any], b: NDArray[Any]) -> NDArray[np.float64]:
@@ -77,24 +77,30 @@ def nms(boxes: NDArray[Any], scores: NDArray[Any], iou_threshold: float) -> NDAr
     """Class-agnostic greedy NMS: indices of kept boxes, highest score first.
 
     A box is suppressed by a kept, higher-scoring box with IoU > ``iou_threshold`` (strict, as
-    in torchvision). The IoU matrix is computed once; the greedy pass walks it row by row.
+    in torchvision). Each kept box is compared with the lower-scoring ones in one vector
+    operation, so memory stays O(N) (an untrained OWLv2 can return thousands of boxes).
     """
     b = np.asarray(boxes, np.float64).reshape(-1, 4)
     s = np.asarray(scores, np.float64).reshape(-1)
     if len(b) != len(s):
         raise PerceptionInputError(f"nms: {len(b)} boxes but {len(s)} scores")
     order = np.argsort(-s, kind="stable")
-    if order.size == 0:
-        return order.astype(np.int64)
-    over = box_iou(b[order], b[order]) > iou_threshold
-    suppressed = np.zeros(order.size, bool)
+    b = b[order]
+    area = box_area(b)
+    suppressed = np.zeros(len(b), bool)
     keep = []
-    for rank in range(order.size):
-        if suppressed[rank]:
+    for i in range(len(b)):
+        if suppressed[i]:
             continue
-        keep.append(rank)
-        suppressed |= over[rank]
-    return order[np.asarray(keep, np.int64)]
+        keep.append(i)
+        rest = b[i + 1 :]
+        iw = np.minimum(b[i, 2], rest[:, 2]) - np.maximum(b[i, 0], rest[:, 0])
+        ih = np.minimum(b[i, 3], rest[:, 3]) - np.maximum(b[i, 1], rest[:, 1])
+        inter = iw.clip(min=0) * ih.clip(min=0)
+        union = area[i] + area[i + 1 :] - inter
+        iou = np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+        suppressed[i + 1 :] |= iou > iou_threshold
+    return order[np.asarray(keep, np.int64)].astype(np.int64)
 
 
 def boxes_from_masks(masks: NDArray[np.bool_]) -> NDArray[np.float32]:
