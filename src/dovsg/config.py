@@ -289,6 +289,10 @@ class RelocConfig:
     min_icp_fitness: float = param(
         0.25, "ours", "fraction of query points within the finest voxel; below it is another place"
     )
+    rigid_inlier_m: float = param(0.05, "ours", "3-D-3-D RANSAC inlier distance (query depth)")
+    min_rigid_inliers: int = param(
+        12, "ours: issue 8 bench", "PnP below min_pnp_inliers: accept a 3-D-3-D pose with these"
+    )
     min_verified_inliers: int = param(
         0, "ours", "feature matches that must agree with the ICP pose (0: no check)"
     )

@@ -25,6 +25,9 @@ def bench_reloc(
         help="Queries START:STOP:STRIDE, relocalised from RGB-D alone.",
     ),
     out: Path = typer.Option(Path("benchmarks/results/reloc.json"), "--json", help="Output JSON."),
+    gt_drift_every: int = typer.Option(
+        10, help="Every n-th query also measures how far ICP moves its ground truth (0: off)."
+    ),
 ) -> None:
     """Success rate (< 5 cm, < 5 deg), median errors and seconds per query."""
     from dovsg.errors import DatasetError
@@ -42,11 +45,13 @@ def bench_reloc(
         raise typer.BadParameter(str(exc)) from None
     keyframes = list(scan.frames(map_sel))
     err_console.print(f"{len(keyframes)} keyframes from {data}; relocalising {query_sel}")
-    results = run_reloc_benchmark(keyframes, lambda: scan.frames(query_sel), cfg.reloc)
+    results = run_reloc_benchmark(
+        keyframes, lambda: scan.frames(query_sel), cfg.reloc, gt_drift_every=gt_drift_every
+    )
     results.update(data=str(data), map_frames=str(map_sel), query_frames=str(query_sel))
     command = (
         f"dovsg bench reloc --data {data} --map-frames {map_frames} "
-        f"--query-frames {query_frames} --json {out}"
+        f"--query-frames {query_frames} --gt-drift-every {gt_drift_every} --json {out}"
     )
     doc = bench_document("reloc", results, cfg)
     json_path, md_path = write_bench(out, doc, markdown(results, command))

@@ -49,15 +49,50 @@ def pose_errors(estimate: NDArray[Any], truth: NDArray[Any]) -> tuple[float, flo
     )
 
 
+def ground_truth_drift(reloc: FeatureRelocaliser, frame: RGBDFrame) -> tuple[float, float]:
+    """How far the ICP refinement moves a query's *ground-truth* pose (metres, degrees).
+
+    Started at the truth, against the keyframes that see most of the view, the refinement
+    should stay put; where it moves, the map's geometry and the query's ground truth disagree
+    (the dataset's poses carry tracking drift), and no method refining against the map can
+    score better than that drift.
+    """
+    from dovsg.slam.reloc.icp import multiscale_coloured_icp
+
+    assert frame.pose is not None
+    truth = frame.pose
+    view = frame.with_pose(None)
+    db = reloc.database
+    coarsest = int(np.argmax(db.voxel_sizes_m))
+    near = np.argsort(np.linalg.norm(db.poses[:, :3, 3] - truth[:3, 3], axis=1))[:10]
+    seen = [
+        int(reloc.visible_in_views(db.cloud([int(k)], coarsest).xyz, [view], truth).sum())
+        for k in near
+    ]
+    kfs = [int(near[i]) for i in np.argsort(seen)[::-1][: int(reloc.cfg.icp_keyframes)]]
+    src_xyz, src_rgb = reloc.source_points([view])
+    icp = multiscale_coloured_icp(
+        src_xyz,
+        src_rgb,
+        lambda s: db.cloud(kfs, s),
+        truth,
+        reloc.cfg,
+        crop=lambda xyz, pose: reloc.visible_in_views(xyz, [view], pose),
+    )
+    return (float("nan"), float("nan")) if icp is None else pose_errors(icp.base_pose, truth)
+
+
 def run_reloc_benchmark(
     map_frames: Sequence[RGBDFrame],
     query_frames: Callable[[], Any],
     cfg: RelocConfig,
+    gt_drift_every: int = 0,
 ) -> dict[str, Any]:
     """Build the keyframe memory, relocalise every query, and summarise.
 
     ``query_frames()`` yields posed frames one at a time (the reader decodes them lazily);
-    their poses are used only to score.
+    their poses are used only to score, and every ``gt_drift_every``-th query (0: none) to
+    measure :func:`ground_truth_drift` (not timed).
     """
     from scipy.spatial import cKDTree
 
@@ -96,6 +131,8 @@ def run_reloc_benchmark(
             and row["trans_m"] < cfg.max_translation_error_m
             and row["rot_deg"] < cfg.max_rotation_error_deg
         )
+        if gt_drift_every and len(rows) % gt_drift_every == 0:
+            row["gt_drift_m"], row["gt_drift_deg"] = ground_truth_drift(reloc, frame)
         log.info("%s", row)
         rows.append(row)
     return summarise(rows, seconds, build_s, len(db), db.nbytes())
@@ -115,6 +152,7 @@ def summarise(
         if "failure" in r:
             failures[r["failure"]] = failures.get(r["failure"], 0) + 1
     wrong = [r for r in ok if not r["success"]]
+    drift = [r["gt_drift_m"] for r in rows if np.isfinite(r.get("gt_drift_m", np.nan))]
     return {
         "queries": n,
         "queries_overlapping": len(overlapping),
@@ -131,6 +169,9 @@ def summarise(
         "refused": failures,
         "seconds_per_query": float(np.mean(seconds)) if seconds else None,
         "seconds_per_query_max": float(np.max(seconds)) if seconds else None,
+        "gt_drift_queries": len(drift),
+        "gt_drift_median_m": float(np.median(drift)) if drift else None,
+        "gt_drift_over_5cm": float(np.mean(np.asarray(drift) >= 0.05)) if drift else None,
         "build_seconds": build_s,
         "keyframes": n_keyframes,
         "memory_mb": nbytes / 1e6,
@@ -161,6 +202,13 @@ def markdown(results: dict[str, Any], command: str = "") -> str:
             [
                 "seconds per query (mean / max)",
                 f"{r['seconds_per_query']:.3f} / {r['seconds_per_query_max']:.3f}",
+            ],
+            [
+                "ICP started at the ground truth moves it by (median m, share >= 5 cm, queries)",
+                f"{r['gt_drift_median_m']:.4f}, {r['gt_drift_over_5cm']:.2f}, "
+                f"{r['gt_drift_queries']}"
+                if r["gt_drift_queries"]
+                else "not measured",
             ],
             [
                 "keyframes / memory [MB] / build [s]",

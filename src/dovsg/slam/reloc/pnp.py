@@ -30,6 +30,7 @@ class ViewMatches:
     uv: NDArray[np.float64]  # (n, 2)
     xyz: NDArray[np.float64]  # (n, 3) world
     keyframe: NDArray[np.int64]  # (n,)
+    query_xyz: NDArray[np.float64] | None = None  # (n, 3) camera frame, NaN without depth
 
 
 @dataclass(frozen=True)
@@ -105,13 +106,79 @@ def _refine(
     return pose_of(sol.x)
 
 
+def kabsch(src: NDArray[np.float64], dst: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rigid transforms (..., 4, 4) taking src onto dst, batched over leading axes."""
+    cs, cd = src.mean(axis=-2, keepdims=True), dst.mean(axis=-2, keepdims=True)
+    h = np.swapaxes(src - cs, -1, -2) @ (dst - cd)
+    u, _, vt = np.linalg.svd(h)
+    v, ut = np.swapaxes(vt, -1, -2), np.swapaxes(u, -1, -2)
+    fix = np.ones(u.shape[:-1])
+    fix[..., -1] = np.sign(np.linalg.det(v @ ut))  # no reflections
+    r = v @ (fix[..., :, None] * ut)
+    out = np.zeros((*src.shape[:-2], 4, 4))
+    out[..., :3, :3] = r
+    out[..., :3, 3] = cd[..., 0, :] - (r @ np.swapaxes(cs, -1, -2))[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def rigid_ransac(
+    src: NDArray[np.float64],
+    dst: NDArray[np.float64],
+    threshold_m: float,
+    iterations: int,
+    seed: int = 0,
+) -> tuple[Pose, NDArray[np.bool_]] | None:
+    """3-point RANSAC on 3-D-3-D matches (all hypotheses at once), refit on the inliers."""
+    n = len(src)
+    if n < 3:
+        return None
+    rng = np.random.default_rng(seed)
+    idx = np.argsort(rng.random((iterations, n)), axis=1)[:, :3]
+    hyp = kabsch(src[idx], dst[idx])
+    moved = np.einsum("hij,nj->hni", hyp[:, :3, :3], src) + hyp[:, None, :3, 3]
+    inl = np.linalg.norm(moved - dst[None], axis=2) < threshold_m
+    best = inl[int(np.argmax(inl.sum(axis=1)))]
+    if best.sum() < 3:
+        return None
+    pose = kabsch(src[best], dst[best])
+    inl = np.linalg.norm(src @ pose[:3, :3].T + pose[:3, 3] - dst, axis=1) < threshold_m
+    return pose, inl
+
+
+def _rigid_hypothesis(
+    views: Sequence[ViewMatches], threshold_m: float, iterations: int
+) -> tuple[Pose, int] | None:
+    """Base pose from all views' matched keypoints that have depth (base frame -> world)."""
+    src, dst = [], []
+    for view in views:
+        if view.query_xyz is None:
+            continue
+        ok = np.all(np.isfinite(view.query_xyz), axis=1)
+        c2b = view.camera_to_base
+        src.append(view.query_xyz[ok] @ c2b[:3, :3].T + c2b[:3, 3])
+        dst.append(view.xyz[ok])
+    if not src:
+        return None
+    found = rigid_ransac(np.concatenate(src), np.concatenate(dst), threshold_m, iterations)
+    return None if found is None else (found[0], int(found[1].sum()))
+
+
 def solve_base_pose(
     views: Sequence[ViewMatches],
     threshold_px: float,
     iterations: int,
     min_inliers: int,
+    rigid_threshold_m: float = 0.05,
+    min_rigid_inliers: int = 0,
 ) -> PnPEstimate | None:
-    """The best-supported base pose over all views, or None below ``min_inliers``."""
+    """The best-supported base pose over all views, or None below ``min_inliers``.
+
+    With query depth (``query_xyz``) a 3-D-3-D RANSAC hypothesis joins the PnP ones; when PnP
+    has too few inliers, it alone is kept if ``min_rigid_inliers`` matches agree with it in 3-D
+    (ICP and its fitness test then have to confirm it).
+    """
+    rigid = _rigid_hypothesis(views, rigid_threshold_m, iterations) if min_rigid_inliers else None
     hypotheses: list[Pose] = []
     for view in views:
         everything = np.ones(len(view.uv), dtype=bool)
@@ -122,6 +189,8 @@ def solve_base_pose(
             pose = _ransac(view, sel, threshold_px, iterations)
             if pose is not None:
                 hypotheses.append(pose)
+    if rigid is not None:
+        hypotheses.append(rigid[0])
     if not hypotheses:
         return None
     scores = [
@@ -130,7 +199,10 @@ def solve_base_pose(
     ]
     best = hypotheses[int(np.argmax(scores))]
     if max(scores) < min_inliers:
-        return None
+        if rigid is None or rigid[1] < min_rigid_inliers:
+            return None
+        # few matches, but they agree in 3-D: hand the rigid estimate to ICP unrefined
+        return PnPEstimate(rigid[0], rigid[1], _per_keyframe(rigid[0], views, 2 * threshold_px))
     for _ in range(2):
         masks = [e < threshold_px for e in reprojection_errors(best, views)]
         best = _refine(best, views, masks, threshold_px)
@@ -138,9 +210,13 @@ def solve_base_pose(
     inliers = int(sum(int(m.sum()) for m in masks))
     if inliers < min_inliers:
         return None
+    return PnPEstimate(best, inliers, _per_keyframe(best, views, threshold_px))
+
+
+def _per_keyframe(pose: Pose, views: Sequence[ViewMatches], threshold_px: float) -> dict[int, int]:
     per_kf: dict[int, int] = {}
-    for view, m in zip(views, masks, strict=True):
-        kfs, counts = np.unique(view.keyframe[m], return_counts=True)
+    for view, e in zip(views, reprojection_errors(pose, views), strict=True):
+        kfs, counts = np.unique(view.keyframe[e < threshold_px], return_counts=True)
         for kf, c in zip(kfs.tolist(), counts.tolist(), strict=True):
             per_kf[int(kf)] = per_kf.get(int(kf), 0) + int(c)
-    return PnPEstimate(best, inliers, per_kf)
+    return per_kf

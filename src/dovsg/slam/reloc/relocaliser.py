@@ -22,6 +22,7 @@ from dovsg.slam.reloc.features import (
     LocalFeatures,
     extract_sift,
     global_descriptor,
+    lift_to_3d,
     ratio_matches,
     vlad,
 )
@@ -89,13 +90,16 @@ class FeatureRelocaliser:
     ) -> list[ViewMatches]:
         out = []
         for view, f in zip(views, feats, strict=True):
-            uv, xyz, kf_of = [], [], []
+            q_xyz, q_ok = lift_to_3d(f.uv, view.depth, view.intrinsics, None, self.cfg)
+            q_xyz[~q_ok] = np.nan
+            uv, xyz, kf_of, qx = [], [], [], []
             for kf in keyframes:
                 _, desc, pts = self.database.keypoints(kf)
                 qi, ti = ratio_matches(f.desc, desc, float(self.cfg.ratio_test))
                 uv.append(f.uv[qi])
                 xyz.append(pts[ti])
                 kf_of.append(np.full(len(qi), kf, dtype=np.int64))
+                qx.append(q_xyz[qi])
             out.append(
                 ViewMatches(
                     view.intrinsics.matrix,
@@ -103,6 +107,7 @@ class FeatureRelocaliser:
                     np.concatenate(uv).astype(np.float64),
                     np.concatenate(xyz).astype(np.float64),
                     np.concatenate(kf_of),
+                    np.concatenate(qx),
                 )
             )
         return out
@@ -168,6 +173,8 @@ class FeatureRelocaliser:
             float(cfg.pnp_reprojection_px),
             int(cfg.pnp_iterations),
             int(cfg.min_pnp_inliers),
+            float(cfg.rigid_inlier_m),
+            int(cfg.min_rigid_inliers),
         )
         t_pnp = time.perf_counter()
         timings = {"features": t_feat - t0, "match": t_match - t_feat, "pnp": t_pnp - t_match}
