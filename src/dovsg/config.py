@@ -341,6 +341,9 @@ class ChangeConfig:
     reid_visual_min: float = param(
         0.8, "ours", "cosine of visual features for a new object to take a removed one's id"
     )
+    reid_unseen_visual_min: float = param(
+        0.9, "ours", "the same for an object not observed now that stays in the map (moved far)"
+    )
     reid_text_min: float = param(0.9, "ours", "label agreement when the labels differ in name")
 
 

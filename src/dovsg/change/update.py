@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from dovsg.change.detect import (
+    MOVED,
     Change,
     detect_changes,
     promote_contents,
@@ -37,6 +38,7 @@ from dovsg.change.removal import (
 from dovsg.change.report import change_report
 from dovsg.config import Config
 from dovsg.errors import DatasetError, DovsgError
+from dovsg.geometry.voxels import sorted_lookup
 from dovsg.graph import changed_object_ids, update_graph
 from dovsg.graph.scene_graph import SceneGraph
 from dovsg.mapping.mapper import Mapper
@@ -112,6 +114,19 @@ def update_objects(
     lost = [o for o in objects if o.id not in new_map]
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
     renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
+    # a large move leaves the old place out of the new views, so the old copy is neither seen
+    # through nor re-observed: an unobserved object of the same kind may have moved here too
+    # (ours; stricter features)
+    unseen = [
+        o
+        for o in objects
+        if o.id in new_map and new_map[o.id].n_detections == o.n_detections and not o.is_part
+    ]
+    rest = [new_map[c] for c in created if c not in renames]
+    strict = replace(cfg.change, reid_visual_min=cfg.change.reid_unseen_visual_min)
+    for new_id, old_id in reidentify(unseen, rest, strict).items():
+        new_map.remove(old_id)  # the stale copy at the old place
+        renames[new_id] = old_id
     rename(new_map, renames)
     old_with_held = copy_objects(objects)
     for h in held:
@@ -135,6 +150,7 @@ def update_objects(
         cfg.change,
         found_only,
     )
+    changes = [drop_old_place(new_map, objects, c) for c in changes]
     t3 = time.perf_counter()
     return ObjectUpdate(
         new_map,
@@ -150,6 +166,22 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def drop_old_place(new_map: ObjectMap, old: ObjectMap, change: Change) -> Change:
+    """A moved object keeps only the voxels this update observed (ours: the rest of it is at
+    the old place, hidden from the new views, so removal could not see through it)."""
+    if change.kind != MOVED or change.object not in old or change.object not in new_map:
+        return change
+    a, b = old[change.object].voxels, new_map[change.object].voxels
+    found, idx = sorted_lookup(a.keys, b.keys)
+    fresh = ~found | (b.counts > a.counts[idx])
+    if not fresh.any() or fresh.all():
+        return change
+    obj = new_map[change.object]
+    obj.voxels = b.select(fresh)
+    evidence = {**change.evidence, "old_voxels_dropped": int((~fresh).sum())}
+    return replace(change, new_centroid=obj.centroid().tolist(), evidence=evidence)
 
 
 # ---- observation folders ----------------------------------------------------------------
@@ -250,6 +282,64 @@ class MemoryUpdate:
     seconds: dict[str, float]
 
 
+@dataclass
+class PlannedUpdate:
+    """Everything an update computes before anything is written."""
+
+    update: ObjectUpdate
+    graph: SceneGraph
+    report: dict[str, Any]
+    posed: list[RGBDFrame]
+    still_held: dict[str, MapObject]
+    seconds: dict[str, float]
+
+
+def plan_update(
+    objects: ObjectMap,
+    graph: SceneGraph,
+    version_from: int,
+    observations: Sequence[Observation],
+    relocaliser: Any,
+    cfg: Config,
+    stored_views: Sequence[RGBDFrame] = (),
+    held: dict[str, MapObject] | None = None,
+) -> PlannedUpdate:
+    """Relocalise, update the objects and the graph, build the report (nothing is written).
+
+    Raises :class:`UpdateRefused` when any observation fails to relocalise.
+    """
+    held = held or {}
+    t0 = time.perf_counter()
+    posed, summaries, failure = relocalise_observations(observations, relocaliser)
+    t_reloc = time.perf_counter()
+    if failure is not None:
+        report = change_report(version_from, None, [], reloc_summary(summaries), SceneGraph())
+        raise UpdateRefused(f"update refused, memory unchanged: {failure}", report)
+    perceivers: list[FramePerception] = []
+    for obs in observations:
+        if obs.perceive is None:
+            raise DovsgError(f"{obs.folder}: no perception back end for the update")
+        perceivers += [obs.perceive] * len(obs.views)
+    upd = update_objects(
+        objects, posed, perceivers, cfg, held=list(held.values()), keyframes=stored_views
+    )
+    version = version_from + 1
+    t_map = time.perf_counter()
+    new_graph = update_graph(graph, upd.objects, upd.changed_ids, cfg, version=version)
+    t_graph = time.perf_counter()
+    upd.changes = promote_contents(upd.changes, new_graph)
+    report = change_report(
+        version_from, version, upd.changes, reloc_summary(summaries), new_graph, graph
+    )
+    still_held = {k: v for k, v in held.items() if k not in upd.objects}
+    seconds = {
+        "relocalisation": t_reloc - t0,
+        **upd.seconds,
+        "graph": t_graph - t_map,
+    }
+    return PlannedUpdate(upd, new_graph, report, posed, still_held, seconds)
+
+
 def update_memory(
     memory: str | Path,
     obs_dir: str | Path,
@@ -261,69 +351,61 @@ def update_memory(
 
     Raises :class:`UpdateRefused` (memory untouched) when any observation fails to relocalise.
     """
-    from dovsg.change.held import HELD_EXTRA, held_objects
+    from dovsg.change.held import HELD_EXTRA, encode_held, held_objects
     from dovsg.memory import MemoryStore
     from dovsg.memory.codec import Keyframe
 
     t0 = time.perf_counter()
     store = MemoryStore(memory)
     snap = store.load()
-    assert snap.version is not None
+    if snap.version is None:
+        raise DovsgError(f"{memory}: the memory holds no version")
     observations = read_observations(obs_dir, cfg, perception)
     t_read = time.perf_counter()
     reloc = relocaliser if relocaliser is not None else relocaliser_for(snap, cfg)
     t_db = time.perf_counter()
-    posed, summaries, failure = relocalise_observations(observations, reloc)
-    t_reloc = time.perf_counter()
-    if failure is not None:
-        report = change_report(snap.version, None, [], reloc_summary(summaries), SceneGraph())
-        raise UpdateRefused(f"update refused, memory unchanged: {failure}", report)
-    perceivers: list[FramePerception] = []
-    for obs in observations:
-        assert obs.perceive is not None
-        perceivers += [obs.perceive] * len(obs.views)
     held = held_objects(snap)
-    stored_views = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
-    upd = update_objects(
-        snap.objects, posed, perceivers, cfg, held=list(held.values()), keyframes=stored_views
+    plan = plan_update(
+        snap.objects,
+        snap.graph,
+        snap.version,
+        observations,
+        reloc,
+        cfg,
+        [k.to_frame(i) for i, k in enumerate(snap.keyframes)],
+        held,
     )
+    t_plan = time.perf_counter()
     version = snap.version + 1
-    t_map = time.perf_counter()
-    graph = update_graph(snap.graph, upd.objects, upd.changed_ids, cfg, version=version)
-    t_graph = time.perf_counter()
-    upd.changes = promote_contents(upd.changes, graph)
-    report = change_report(
-        snap.version, version, upd.changes, reloc_summary(summaries), graph, snap.graph
-    )
     extras = dict(snap.extras)
-    still_held = {k: v for k, v in held.items() if k not in upd.objects}
-    if len(still_held) < len(held):  # placed objects seen again return to the map
-        from dovsg.change.held import encode_held
-
+    if len(plan.still_held) < len(held):  # placed objects seen again return to the map
         extras.pop(HELD_EXTRA, None)
-        if still_held:
-            extras[HELD_EXTRA] = encode_held(still_held)
+        if plan.still_held:
+            extras[HELD_EXTRA] = encode_held(plan.still_held)
     keyframes = list(snap.keyframes) + [
         replace(Keyframe.from_frame(v), id=f"v{version}-{v.observation_id or 'obs'}-{v.frame_id}")
-        for v in posed
+        for v in plan.posed
     ]
     snap_new = replace(
-        snap, objects=upd.objects, graph=graph, keyframes=keyframes, extras=extras, version=None
+        snap,
+        objects=plan.update.objects,
+        graph=plan.graph,
+        keyframes=keyframes,
+        extras=extras,
+        version=None,
     )
-    got = store.commit(snap_new, f"update from {Path(obs_dir)}", report)
+    got = store.commit(snap_new, f"update from {Path(obs_dir)}", plan.report)
     t_commit = time.perf_counter()
     if got != version:  # another writer came first: the report names the real versions
-        report["version_to"] = got
+        plan.report["version_to"] = got
     seconds = {
         "read": t_read - t0,
         "reloc_database": t_db - t_read,
-        "relocalisation": t_reloc - t_db,
-        **upd.seconds,
-        "graph": t_graph - t_map,
-        "commit": t_commit - t_graph,
+        **plan.seconds,
+        "commit": t_commit - t_plan,
         "total": t_commit - t0,
     }
-    return MemoryUpdate(snap.version, got, report, upd, graph, seconds)
+    return MemoryUpdate(snap.version, got, plan.report, plan.update, plan.graph, seconds)
 
 
 def floats(a: Any) -> list[float]:
@@ -334,9 +416,11 @@ __all__ = [
     "MemoryUpdate",
     "ObjectUpdate",
     "Observation",
+    "PlannedUpdate",
     "UpdateRefused",
     "copy_objects",
     "observation_folders",
+    "plan_update",
     "read_observations",
     "relocalise_observations",
     "update_memory",

@@ -53,6 +53,7 @@ from dovsg.cli import (  # noqa: E402,F401
     reloc_cmd,
     robot_cmd,
     sim_cmd,
+    update_cmd,
 )
 
 

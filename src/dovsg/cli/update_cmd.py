@@ -1,0 +1,100 @@
+"""``dovsg init-memory``, ``dovsg update`` and the benchmarks ``changes`` and ``update``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from dovsg.cli import app, bench_app
+from dovsg.cli.common import emit_json, err_console, resolve_config
+
+
+@app.command("init-memory")
+def init_memory_command(
+    ctx: typer.Context,
+    scan_dir: Path = typer.Argument(..., help="Scan folder (any supported layout)."),
+    memory: Path = typer.Argument(..., help="Memory folder to create (version 1)."),
+    perception: str = typer.Option(
+        "oracle", "--perception", "-p", help="oracle | geometric | transformers"
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Map a scan and store it as version 1 of a memory (objects, graph, keyframes, reloc index)."""
+    from dovsg.change.bootstrap import init_memory
+    from dovsg.io import open_dataset
+
+    cfg = resolve_config(ctx)
+    version, summary = init_memory(open_dataset(scan_dir), memory, cfg, perception)
+    doc = {"memory": str(memory), "version": version, **summary}
+    if as_json:
+        emit_json(doc)
+    err_console.print(f"[green]memory[/] {memory} version {version}: {summary['objects']} objects")
+
+
+@app.command("update")
+def update_command(
+    ctx: typer.Context,
+    memory: Path = typer.Argument(..., help="Memory folder (dovsg init-memory)."),
+    obs_dir: Path = typer.Argument(..., help="An observation folder, or a folder of them."),
+    perception: str = typer.Option(
+        "oracle", "--perception", "-p", help="oracle | geometric | transformers"
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the change report as JSON."),
+) -> None:
+    """Relocalise the views, remove what is gone, map what is new: a new memory version."""
+    from dovsg.change.report import report_text
+    from dovsg.change.update import UpdateRefused, update_memory
+
+    cfg = resolve_config(ctx)
+    try:
+        result = update_memory(memory, obs_dir, cfg, perception)
+    except UpdateRefused as exc:
+        if as_json:
+            emit_json(exc.report)
+        err_console.print(report_text(exc.report))
+        raise
+    if as_json:
+        emit_json({**result.report, "seconds": result.seconds})
+    err_console.print(report_text(result.report))
+
+
+@bench_app.command("changes")
+def bench_changes(
+    ctx: typer.Context,
+    json_out: Path = typer.Option(
+        Path("benchmarks/results/changes.json"), "--json", help="Result JSON (Markdown beside)."
+    ),
+    rooms: str = typer.Option("kitchen", help="Comma-separated room types (one scan + map each)."),
+    levels: str = typer.Option("minor,appearance,positional"),
+    trials: int = typer.Option(3, help="Trials per level and room (the paper: 20 per room)."),
+    frames: int = typer.Option(60, help="Frames per simulated scan."),
+    width: int = typer.Option(320),
+    height: int = typer.Option(240),
+    seed: int = typer.Option(0, help="Room and trial seed."),
+    work_dir: Path = typer.Option(None, help="Keep (or reuse) scans, memories and trials here."),
+) -> None:
+    """SCDA per level on simulated rooms (oracle perception), false changes per update."""
+    from dovsg.eval.benchio import bench_document, write_bench
+    from dovsg.eval.change_bench import markdown, run_change_bench
+
+    cfg = resolve_config(ctx)
+    results = run_change_bench(
+        cfg,
+        [r for r in rooms.split(",") if r],
+        [lv for lv in levels.split(",") if lv],
+        trials,
+        frames,
+        width,
+        height,
+        seed,
+        work_dir,
+        progress=lambda m: err_console.print(m),
+    )
+    results["command"] = (
+        f"dovsg bench changes --rooms {rooms} --levels {levels} --trials {trials} "
+        f"--frames {frames} --width {width} --height {height} --seed {seed} --json {json_out}"
+    )
+    doc = bench_document("changes", results, cfg)
+    write_bench(json_out, doc, markdown(results))
+    emit_json(doc)

@@ -1,0 +1,199 @@
+"""``dovsg bench changes``: SCDA per change level on simulated rooms.
+
+Per room one scan and one memory (oracle perception) are made and reused; each trial is one
+change of the given level applied to the initial world (``dovsg sim trials``), observed from
+the robot's stop(s). Each update starts from the initial memory (nothing is committed), so the
+trials are independent. Relocalisation failures count as updates that detected nothing.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from dovsg.config import Config
+from dovsg.eval.benchio import markdown_table
+from dovsg.eval.change_detection import (
+    UpdateScore,
+    instance_voxels,
+    match_objects,
+    scda,
+    score_update,
+)
+
+PAPER = {"minor": 0.9537, "appearance": 0.9322, "positional": 0.9423}
+
+
+def _truth_of_reader(reader: Any, indices: Sequence[int], size: float) -> dict[str, Any]:
+    names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
+    return instance_voxels(
+        (reader.frame(i) for i in indices),
+        (reader.gt_instance_mask(i) for i in indices),
+        names,
+        size,
+    )
+
+
+def _trial_dirs(run: Path, level: str, count: int, seed: int, cfg: Config) -> list[Path]:
+    from dovsg.sim.trials import generate_trials
+
+    have = [run / "trials" / f"{level}-{k}" for k in range(count)]
+    if not all((d / "trial.json").is_file() for d in have):
+        generate_trials(run, level, count, seed, cfg)
+    return have
+
+
+def run_change_bench(
+    cfg: Config,
+    rooms: Sequence[str],
+    levels: Sequence[str],
+    trials: int,
+    frames: int,
+    width: int,
+    height: int,
+    seed: int,
+    work_dir: Path | None,
+    progress: Callable[[str], None] = lambda m: None,
+) -> dict[str, Any]:
+    from dovsg.change.bootstrap import init_memory
+    from dovsg.change.update import (
+        UpdateRefused,
+        plan_update,
+        read_observations,
+        relocaliser_for,
+    )
+    from dovsg.io import open_dataset
+    from dovsg.memory import load_memory
+    from dovsg.sim.scan import scan_room
+
+    tmp = None
+    if work_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="dovsg-bench-changes-")
+        work = Path(tmp.name)
+    else:
+        work = Path(work_dir)
+        work.mkdir(parents=True, exist_ok=True)
+    size = cfg.voxel.size_m
+    per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
+    records: list[dict[str, Any]] = []
+    t_all = time.perf_counter()
+    try:
+        for room in rooms:
+            run = work / f"{room}-s{seed}"
+            if not (run / "scan.json").is_file():
+                progress(f"{room}: scanning ({frames} frames, {width}x{height})")
+                scan_room(room, seed, run, cfg, frames=frames, width=width, height=height)
+            reader = open_dataset(run)
+            memory = work / f"{room}-s{seed}.mem"
+            idx = list(range(0, len(reader), cfg.scan.keyframe_stride))
+            if not (memory / "memory.json").is_file():
+                progress(f"{room}: mapping {len(idx)} frames into {memory}")
+                init_memory(reader, memory, cfg, "oracle", idx)
+            snap = load_memory(memory, 1)
+            reloc = relocaliser_for(snap, cfg)
+            stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
+            old_match = match_objects(snap.objects, _truth_of_reader(reader, idx, size))
+            for level in levels:
+                for trial in _trial_dirs(run, level, trials, seed, cfg):
+                    change = trial / "change"
+                    truth = _read_json(change / "change.json")
+                    t0 = time.perf_counter()
+                    obs = read_observations(change / "obs", cfg, "oracle")
+                    rec: dict[str, Any] = {"room": room, "level": level, "trial": trial.name}
+                    try:
+                        plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
+                    except UpdateRefused as exc:
+                        score = score_update([], truth, old_match, {})
+                        rec["refused"] = exc.report["relocalisation"]["observations"]
+                    else:
+                        new_truth: dict[str, Any] = {}
+                        for o in obs:
+                            r = open_dataset(o.folder)
+                            for name, vs in _truth_of_reader(r, range(len(r)), size).items():
+                                new_truth[name] = (
+                                    vs if name not in new_truth else new_truth[name].union(vs)
+                                )
+                        new_match = match_objects(plan.update.objects, new_truth)
+                        score = score_update(plan.report["changes"], truth, old_match, new_match)
+                        rec["reported"] = [
+                            {k: c[k] for k in ("object", "label", "kind")}
+                            for c in plan.report["changes"]
+                        ]
+                        rec["found"] = len(plan.report.get("found", []))
+                        rec["seconds"] = {k: round(v, 3) for k, v in plan.seconds.items()}
+                    rec.update(score.to_dict())
+                    rec["wall_s"] = round(time.perf_counter() - t0, 2)
+                    per_level[level].append(score)
+                    records.append(rec)
+                    progress(
+                        f"{room} {trial.name}: detected {len(score.detected)}/{len(score.truth)}, "
+                        f"false {len(score.false)}"
+                        + (" (relocalisation refused)" if "refused" in rec else "")
+                    )
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    summary = {lv: scda(s) for lv, s in per_level.items()}
+    all_scores = [s for v in per_level.values() for s in v]
+    return {
+        "scda": {lv: summary[lv]["scda"] for lv in levels},
+        "false_changes_per_update": scda(all_scores)["false_changes_per_update"],
+        "trials": {lv: len(per_level[lv]) for lv in levels},
+        "per_level": summary,
+        "refused_updates": sum(1 for r in records if "refused" in r),
+        "paper_scda": {lv: PAPER.get(lv) for lv in levels},
+        "rooms": list(rooms),
+        "scan": {"frames": frames, "width": width, "height": height, "seed": seed},
+        "records": records,
+        "wall_s": round(time.perf_counter() - t_all, 1),
+    }
+
+
+def _read_json(path: Path) -> Any:
+    import json
+
+    from dovsg.errors import DatasetError
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise DatasetError(path, f"unreadable change ground truth ({exc})") from None
+
+
+def markdown(results: dict[str, Any]) -> str:
+    rows = []
+    for lv, s in results["per_level"].items():
+        rows.append(
+            [
+                lv,
+                results["trials"][lv],
+                s["truth_changes"],
+                s["detected"],
+                s["scda"],
+                results["paper_scda"].get(lv),
+                s["false_changes_per_update"],
+            ]
+        )
+    return (
+        "# dovsg bench changes\n\n"
+        + markdown_table(
+            [
+                "level",
+                "trials",
+                "gt changes",
+                "detected",
+                "SCDA",
+                "paper SCDA",
+                "false changes / update",
+            ],
+            rows,
+        )
+        + f"\nrelocalisation refusals: {results['refused_updates']}; "
+        f"command: `{results.get('command', '')}`; wall {results['wall_s']} s\n"
+    )
+
+
+__all__ = ["PAPER", "markdown", "run_change_bench"]
