@@ -421,8 +421,11 @@ def parse_clauses(instruction: str) -> list[Clause]:
         if not clause.elided:
             clause.group = group
         clauses.append(clause)
-    # "put the cup and the plate in the sink": the first clause borrows its target
+    # "put the cup and the plate in the sink": the first clause borrows its target (and its
+    # source: "bring me the apple and the orange from the bowl")
     for a, b in zip(reversed(clauses[:-1]), reversed(clauses[1:]), strict=True):
+        if b.elided and b.group == a.group and a.source is None and a.name is not None:
+            a.source = b.source
         borrow = a.dest is None or (a.dest_default and b.dest not in (None, BACK))
         if b.elided and b.group == a.group and borrow and b.dest is not None:
             a.frame, a.dest, a.dest_default = b.frame, b.dest, b.dest_default
