@@ -112,3 +112,20 @@ def test_bench_perception_tiny(capsys, tmp_path, synthetic, tiny_models) -> None
         "--frames", str(scan),
     )  # fmt: skip
     assert rc == 2 and "cannot load" in err
+
+
+def test_dovsg_map_with_tiny_transformers_models(capsys, tmp_path, synthetic, tiny_models) -> None:  # noqa: F811
+    scan = write_7scenes(tmp_path / "scan", synthetic[0])
+    cfg = write_config(tmp_path / "cfg.yaml", tiny_models)
+    rc, out, err = run(
+        capsys, "--config", str(cfg),
+        "--set", "perception.tagger_min_probability=0", "--set", "perception.box_threshold=0",
+        "--set", "perception.min_score=0", "--set", "mapping.min_detections=1",
+        "map", str(scan), "--out", str(tmp_path / "memory"), "--perception", "transformers",
+        "--frames", "0:6:1", "--floor", "never", "--json",
+    )  # fmt: skip
+    assert rc == 0, err
+    summary = json.loads(out)
+    assert summary["perception"] == "transformers" and summary["frames"] == 6
+    assert summary["detections"] > 0  # random tiny models at threshold 0 still detect
+    assert (tmp_path / "memory").is_dir() and any((tmp_path / "memory").iterdir())
