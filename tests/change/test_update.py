@@ -219,3 +219,29 @@ def test_pick_up_and_place_keep_the_id(tmp_path: Path, initial) -> None:
     assert np.allclose(np.asarray(snap.objects[box].visual_feature), np.asarray(old.visual_feature))
     with pytest.raises(HeldObjectError):
         place(mem, box, shift, cfg)
+
+
+def test_cli_update_prints_one_json_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, initial
+) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from dovsg.cli import app
+
+    objects, graph, _ = initial
+    mem = tmp_path / "mem"
+    save_memory(mem, objects, graph)  # no keyframes: nothing to relocalise against
+    table, _, cabinet = fixtures.SOLIDS
+    obs = _observation(tmp_path, monkeypatch, (table, cabinet))
+    before = _digest(mem)
+    res = CliRunner().invoke(
+        app,
+        ["--set", "perception.text_encoder=hashing", "update", str(mem), str(obs), "--json"],
+    )
+    assert res.exit_code != 0
+    doc = json.loads(res.stdout)
+    assert doc["applied"] is False and doc["relocalisation"]["ok"] is False
+    assert doc["relocalisation"]["observations"][0]["failure"]["reason"] == "empty_memory"
+    assert _digest(mem) == before

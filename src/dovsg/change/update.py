@@ -264,12 +264,23 @@ def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
     from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase
 
     extra = snapshot.extras.get(RELOC_EXTRA)
+    if extra is None and not snapshot.keyframes:
+        return NoKeyframes()
     if extra is not None:
         db = KeyframeDatabase.from_arrays(*extra)
     else:
         frames = [k.to_frame(i) for i, k in enumerate(snapshot.keyframes)]
         db = KeyframeDatabase.build(frames, cfg.reloc)
     return FeatureRelocaliser(db, cfg.reloc)
+
+
+class NoKeyframes:
+    """The relocaliser of a memory without keyframes: every observation is refused."""
+
+    def relocalise(self, views: Sequence[RGBDFrame], prior: Any = None) -> Any:
+        from dovsg.slam.reloc import FailureReason, RelocResult
+
+        return RelocResult.failed(FailureReason.EMPTY_MEMORY, "the memory holds no keyframes")
 
 
 @dataclass

@@ -98,3 +98,47 @@ def bench_changes(
     doc = bench_document("changes", results, cfg)
     write_bench(json_out, doc, markdown(results))
     emit_json(doc)
+
+
+@bench_app.command("update")
+def bench_update(
+    ctx: typer.Context,
+    json_out: Path = typer.Option(
+        Path("benchmarks/results/update.json"), "--json", help="Result JSON (Markdown beside)."
+    ),
+    room: str = typer.Option("living_room"),
+    area: float = typer.Option(40.0, help="Floor area in m2 (the paper's room: ~40)."),
+    frames: int = typer.Option(1200, help="Scan frames (every scan.keyframe_stride-th mapped)."),
+    width: int = typer.Option(320),
+    height: int = typer.Option(240),
+    seed: int = typer.Option(0),
+    level: str = typer.Option("minor", help="The change observed by the local update."),
+    perception_s: float = typer.Option(0.5, help="Charged perception seconds per frame."),
+    work_dir: Path = typer.Option(None, help="Keep (or reuse) the scan, memory and change here."),
+) -> None:
+    """Local update from one stop vs full rebuild; peak RAM; stored size per m2."""
+    from dovsg.eval.benchio import bench_document, write_bench
+    from dovsg.eval.update_bench import markdown, run_update_bench
+
+    cfg = resolve_config(ctx)
+    results = run_update_bench(
+        cfg,
+        room,
+        area,
+        frames,
+        width,
+        height,
+        seed,
+        level,
+        perception_s,
+        work_dir,
+        progress=lambda m: err_console.print(m),
+    )
+    results["command"] = (
+        f"dovsg bench update --room {room} --area {area} --frames {frames} --width {width} "
+        f"--height {height} --seed {seed} --level {level} --perception-s {perception_s} "
+        f"--json {json_out}"
+    )
+    doc = bench_document("update", results, cfg)
+    write_bench(json_out, doc, markdown(results))
+    emit_json(doc)

@@ -1,0 +1,170 @@
+"""``dovsg bench update``: a local update from one stop against a full rebuild from every frame.
+
+One simulated room is scanned and mapped into a memory (version 1), one change (``minor`` by
+default) is made and observed from the robot's stop, and then:
+
+- **local update**: relocalisation + removal + perception on the stop's views + fusion + the
+  local graph update (what ``dovsg update`` does, without the write);
+- **full rebuild**: perception and mapping of every scan keyframe again plus the stop's views,
+  and a full graph build, with the same (oracle) perception back end.
+
+Perception is nearly free with the oracle, so a second ratio charges it at a per-frame cost
+(``--perception-s``, default 0.5 s: Grounding DINO + SAM + CLIP on a GPU) for every frame each
+side perceives. Stored sizes come from the memory's blobs of version 1, per m2 of floor.
+"""
+
+from __future__ import annotations
+
+import resource
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from dovsg.config import Config
+from dovsg.eval.benchio import markdown_table
+
+
+def _blob_bytes(memory: Path, rels: list[str]) -> int:
+    return sum((memory / r).stat().st_size for r in set(rels))
+
+
+def stored_sizes(memory: Path, version: int) -> dict[str, int]:
+    """Bytes of one version's objects + graph blobs and of its keyframe (+ reloc index) blobs."""
+    import json
+
+    m = json.loads((memory / "versions" / f"{version:06d}" / "manifest.json").read_text())
+    comp = m["components"]
+    objects = [comp["objects"]["arrays"], comp["objects"]["meta"], comp["graph"]]
+    keyframes = [k["blob"] for k in comp["keyframes"]]
+    reloc = [e["arrays"] for e in comp["extras"].values()]
+    return {
+        "objects_graph": _blob_bytes(memory, objects),
+        "keyframes": _blob_bytes(memory, keyframes),
+        "reloc_index": _blob_bytes(memory, reloc),
+    }
+
+
+def run_update_bench(
+    cfg: Config,
+    room: str,
+    area_m2: float,
+    frames: int,
+    width: int,
+    height: int,
+    seed: int,
+    level: str,
+    perception_s: float,
+    work_dir: Path | None,
+    progress: Callable[[str], None] = lambda m: None,
+) -> dict[str, Any]:
+    from dovsg.change.bootstrap import init_memory
+    from dovsg.change.update import plan_update, read_observations, relocaliser_for
+    from dovsg.graph import build_graph
+    from dovsg.io import open_dataset
+    from dovsg.mapping.run import build_perception, load_frames, map_frames
+    from dovsg.memory import load_memory
+    from dovsg.sim.changes import apply_change
+    from dovsg.sim.scan import scan_room
+
+    tmp = None
+    if work_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="dovsg-bench-update-")
+        work = Path(tmp.name)
+    else:
+        work = Path(work_dir)
+        work.mkdir(parents=True, exist_ok=True)
+    try:
+        run = work / f"{room}-{int(area_m2)}m2-s{seed}-{frames}f"
+        if not (run / "scan.json").is_file():
+            progress(f"scanning {room} ({area_m2} m2, {frames} frames, {width}x{height})")
+            scan_room(
+                room, seed, run, cfg, frames=frames, width=width, height=height, area_m2=area_m2
+            )
+        reader = open_dataset(run)
+        idx = list(range(0, len(reader), cfg.scan.keyframe_stride))
+        memory = run.with_suffix(".mem")
+        if not (memory / "memory.json").is_file():
+            progress(f"mapping {len(idx)} keyframes into {memory}")
+            init_memory(reader, memory, cfg, "oracle", idx)
+        change = run / "changes" / "1"
+        if not (change / "change.json").is_file():
+            progress(f"applying a {level} change")
+            change = apply_change(run, level, seed, cfg)
+        snap = load_memory(memory, 1)
+        stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
+
+        progress("local update")
+        t0 = time.perf_counter()
+        reloc = relocaliser_for(snap, cfg)  # loading the stored index counts
+        obs = read_observations(change / "obs", cfg, "oracle")
+        plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
+        local_s = time.perf_counter() - t0
+        n_views = sum(len(o.views) for o in obs)
+
+        progress(f"full rebuild from {len(idx)} keyframes + {n_views} views")
+        t0 = time.perf_counter()
+        perceive = build_perception("oracle", reader, cfg)
+        scan_frames, _ = load_frames(reader, idx, cfg)
+        _, objects, _, seconds, _ = map_frames(scan_frames, perceive, cfg)
+        build_graph(objects, cfg, version=2)
+        full_s = time.perf_counter() - t0
+        full_perception = seconds["perception"]
+        local_perception = plan.seconds.get("perception", 0.0)
+        n_scan = len(idx)
+        charged_full = full_s - full_perception + perception_s * n_scan
+        charged_local = local_s - local_perception + perception_s * n_views
+        sizes = stored_sizes(memory, 1)
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        return {
+            "speedup_vs_full_rebuild": full_s / local_s,
+            "speedup_charged": charged_full / charged_local,
+            "local_update_s": local_s,
+            "full_rebuild_s": full_s,
+            "local_update_breakdown_s": {k: round(v, 3) for k, v in plan.seconds.items()},
+            "perception_charged_s_per_frame": perception_s,
+            "full_rebuild_frames": n_scan,
+            "local_update_views": n_views,
+            "peak_rss_mb": peak_mb,
+            "objects_bytes_per_m2": sizes["objects_graph"] / area_m2,
+            "keyframes_bytes_per_m2": sizes["keyframes"] / area_m2,
+            "reloc_index_bytes_per_m2": sizes["reloc_index"] / area_m2,
+            "objects": len(snap.objects),
+            "voxels": int(sum(len(o.voxels) for o in snap.objects)),
+            "relocalisation_ok": plan.report["relocalisation"]["ok"],
+            "changes_reported": [
+                {k: c[k] for k in ("object", "label", "kind")} for c in plan.report["changes"]
+            ],
+            "room": room,
+            "area_m2": area_m2,
+            "scan": {"frames": frames, "width": width, "height": height, "seed": seed},
+        }
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def markdown(r: dict[str, Any]) -> str:
+    rows = [
+        ["local update (s)", r["local_update_s"]],
+        ["full rebuild (s)", r["full_rebuild_s"]],
+        ["speed-up (raw)", r["speedup_vs_full_rebuild"]],
+        [
+            f"speed-up (perception at {r['perception_charged_s_per_frame']} s/frame)",
+            r["speedup_charged"],
+        ],
+        ["peak RSS (MB)", r["peak_rss_mb"]],
+        ["objects + graph (bytes/m2)", r["objects_bytes_per_m2"]],
+        ["keyframes (bytes/m2)", r["keyframes_bytes_per_m2"]],
+        ["reloc index (bytes/m2)", r["reloc_index_bytes_per_m2"]],
+    ]
+    return (
+        "# dovsg bench update\n\n"
+        + markdown_table(["quantity", "value"], rows)
+        + f"\n{r['room']}, {r['area_m2']} m2, scan {r['scan']}; rebuild {r['full_rebuild_frames']} "
+        f"frames, local update {r['local_update_views']} views; command: `{r.get('command', '')}`\n"
+    )
+
+
+__all__ = ["markdown", "run_update_bench", "stored_sizes"]

@@ -1,0 +1,52 @@
+"""SCDA scoring: objects matched to simulator instances by voxel overlap, kinds compared."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dovsg.eval.change_detection import instance_voxels, match_objects, scda, score_update
+from dovsg.fixtures import synthetic_scan
+from dovsg.geometry.voxels import VoxelSet
+from dovsg.mapping.objects import MapObject, ObjectMap
+
+
+def _cube(lo: tuple[float, float, float], n: int = 5) -> VoxelSet:
+    g = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    return VoxelSet.from_points(np.asarray(lo) + (g + 0.5) * 0.01, size=0.01)
+
+
+def test_match_by_overlap_not_by_id() -> None:
+    truth = {"body:7": _cube((0, 0, 0)), "body:9": _cube((1, 0, 0))}
+    omap = ObjectMap()
+    omap.add(MapObject("o0", "mug", _cube((1.01, 0, 0))))  # overlaps body:9 mostly
+    omap.add(MapObject("o1", "mug", _cube((3, 3, 3))))  # overlaps nothing
+    assert match_objects(omap, truth) == {"o0": "body:9"}
+
+
+def test_score_kinds_side_effects_and_false_changes() -> None:
+    truth = [
+        {"object": "body:5/link:drawer_0", "kind": "moved"},
+        {"object": "body:30", "kind": "appeared"},
+    ]
+    old = {"o4": "body:5/link:drawer_0", "o8": "body:12"}
+    new = {"o4": "body:5/link:drawer_0", "o40": "body:30"}
+    reported = [
+        {"object": "o4", "kind": "moved"},
+        {"object": "o40", "kind": "moved"},  # right object, wrong kind: false and missed
+        {"object": "o8", "kind": "removed"},  # nothing happened to body:12
+    ]
+    s = score_update(reported, truth, old, new)
+    assert s.detected == [("body:5/link:drawer_0", "moved")]
+    assert s.missed == [("body:30", "appeared")]
+    assert [f["object"] for f in s.false] == ["o40", "o8"]
+    summary = scda([s, score_update([], [], {}, {})])
+    assert summary["scda"] == 0.5 and summary["false_changes_per_update"] == 1.0
+
+
+def test_instance_voxels_from_masks() -> None:
+    frames, masks = synthetic_scan(n_frames=3, width=48, height=36)
+    truth = instance_voxels(frames, masks, {3: "table", 4: "box"}, 0.02)
+    assert set(truth) == {"table", "box"}
+    lo, hi = truth["box"].bounds()
+    assert np.all(lo >= np.array([1.8, 1.3, 0.75]) - 0.03)
+    assert np.all(hi <= np.array([2.1, 1.6, 0.95]) + 0.03)
