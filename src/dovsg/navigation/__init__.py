@@ -1,0 +1,21 @@
+"""Navigation: occupancy grid from the memory, goal selection, A*, path following."""
+
+from dovsg.navigation.follower import DriveResult, PathFollower, drive, unicycle_step
+from dovsg.navigation.grid import NavigationError, OccupancyGrid, build_grid
+from dovsg.navigation.planner import NavGoal, Plan, PlanCosts, astar, plan_path, select_goal
+
+__all__ = [
+    "DriveResult",
+    "NavGoal",
+    "NavigationError",
+    "OccupancyGrid",
+    "PathFollower",
+    "Plan",
+    "PlanCosts",
+    "astar",
+    "build_grid",
+    "drive",
+    "plan_path",
+    "select_goal",
+    "unicycle_step",
+]

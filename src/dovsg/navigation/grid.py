@@ -1,0 +1,138 @@
+"""A 2-D occupancy grid of the floor from the memory's voxels, pure numpy.
+
+A cell (``cell_m``, 5 cm) is an **obstacle** when it holds at least ``min_voxels_per_cell``
+voxel centres inside the height band ``[band_min_m, band_max_m]`` (the robot's body). Floor
+voxels and anything above the robot are ignored.
+
+**Observed** cells: the map keeps object voxels only (no free-space rays), so the evidence that
+floor was seen is the extent of the map itself. By default a cell is observed when it lies in
+the 2-D bounding box of all map voxels (walls and furniture bound a scanned room); a caller
+with better evidence (floor voxels, camera frusta) passes its own ``observed`` mask, which is
+intersected with that box. Unobserved cells are obstacles: the robot never plans into space
+it has not seen.
+
+Inflation: a cell is **traversable** when its distance to the nearest obstacle or unobserved
+cell is at least the base radius (exact Euclidean distance transform), so the base's disc
+fits there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from dovsg.config import NavigationConfig
+from dovsg.errors import DovsgError
+from dovsg.geometry.voxels import VoxelSet
+
+
+class NavigationError(DovsgError):
+    """A grid, start or goal the planner cannot use."""
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """``blocked[r, c]`` (obstacle or unobserved) for the cell whose lower corner is
+    ``origin + (c, r) * cell_m``; rows run along y, columns along x."""
+
+    origin: NDArray[np.float64]  # (2,) world x, y of cell (0, 0)'s lower corner
+    cell_m: float
+    blocked: NDArray[np.bool_]  # (H, W) obstacle or unknown
+    observed: NDArray[np.bool_]  # (H, W)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(self.blocked.shape[0]), int(self.blocked.shape[1]))
+
+    def cell_of(self, xy: NDArray[np.float64] | Sequence[float]) -> NDArray[np.int64]:
+        """(N, 2) or (2,) world x, y -> (N, 2) or (2,) integer (row, col)."""
+        p = np.asarray(xy, dtype=np.float64)
+        rc = np.floor((p - self.origin) / self.cell_m).astype(np.int64)[..., ::-1]
+        return np.ascontiguousarray(rc)
+
+    def centre_of(self, rc: NDArray[np.int64] | Sequence[int]) -> NDArray[np.float64]:
+        """(N, 2) or (2,) (row, col) -> world x, y of the cell centres."""
+        ij = np.asarray(rc, dtype=np.float64)[..., ::-1]
+        return np.asarray(self.origin + (ij + 0.5) * self.cell_m, dtype=np.float64)
+
+    def inside(self, rc: NDArray[np.int64]) -> NDArray[np.bool_]:
+        r = np.asarray(rc)
+        h, w = self.shape
+        return np.asarray((r[..., 0] >= 0) & (r[..., 0] < h) & (r[..., 1] >= 0) & (r[..., 1] < w))
+
+    def clearance_m(self) -> NDArray[np.float64]:
+        """(H, W) distance from each cell centre to the nearest blocked cell (0 on one).
+        Outside the grid counts as blocked (the grid is padded by one blocked ring)."""
+        padded = np.pad(~self.blocked, 1, constant_values=False)
+        d = ndimage.distance_transform_edt(padded)
+        return np.asarray(d[1:-1, 1:-1], dtype=np.float64) * self.cell_m
+
+    def traversable(self, radius_m: float) -> NDArray[np.bool_]:
+        """(H, W) cells where a disc of ``radius_m`` around the centre touches no blocked cell.
+
+        A blocked cell at centre distance d (in cells) reaches within d - 0.5 cells of our
+        centre, so the disc fits when clearance - cell/2 >= radius."""
+        return np.asarray(self.clearance_m() - 0.5 * self.cell_m >= radius_m)
+
+
+def _centres(voxels: Sequence[VoxelSet]) -> NDArray[np.float64]:
+    parts = [v.centres() for v in voxels if len(v)]
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
+def build_grid(
+    voxels: Sequence[VoxelSet],
+    cfg: NavigationConfig | None = None,
+    *,
+    bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+    observed: NDArray[np.bool_] | None = None,
+    margin_m: float = 0.0,
+) -> OccupancyGrid:
+    """Occupancy grid of the voxels' floor extent (or ``bounds`` = ((xmin, ymin), (xmax, ymax))).
+
+    ``observed`` (same shape as the grid, optional) narrows the bounding-box evidence; see the
+    module docstring. ``margin_m`` pads the grid with unobserved cells."""
+    cfg = cfg or NavigationConfig()
+    pts = _centres(voxels)
+    if bounds is None:
+        if not len(pts):
+            raise NavigationError("no voxels to build an occupancy grid from")
+        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+    else:
+        lo, hi = np.asarray(bounds[0], np.float64), np.asarray(bounds[1], np.float64)
+        if np.any(hi <= lo):
+            raise NavigationError(f"empty grid bounds {bounds}")
+    cell = cfg.cell_m
+    origin = np.floor((lo - margin_m) / cell) * cell
+    w, h = (np.floor((hi + margin_m - origin) / cell).astype(np.int64) + 1).tolist()
+    grid_obs = np.zeros((h, w), dtype=bool)
+    if len(pts):
+        # observed = the bounding box of the map voxels (walls and furniture bound the room)
+        vr = np.floor((pts[:, :2] - origin) / cell).astype(np.int64)
+        c0, r0 = np.clip(vr.min(axis=0), 0, [w - 1, h - 1])
+        c1, r1 = np.clip(vr.max(axis=0), 0, [w - 1, h - 1])
+        grid_obs[r0 : r1 + 1, c0 : c1 + 1] = True
+    elif bounds is not None:
+        grid_obs[:] = True
+    if observed is not None:
+        if observed.shape != grid_obs.shape:
+            raise NavigationError(f"observed mask {observed.shape} != grid shape {grid_obs.shape}")
+        grid_obs &= observed.astype(bool)
+    band = pts[(pts[:, 2] >= cfg.band_min_m) & (pts[:, 2] <= cfg.band_max_m)] if len(pts) else pts
+    counts = np.zeros(h * w, dtype=np.int64)
+    if len(band):
+        cr = np.floor((band[:, :2] - origin) / cell).astype(np.int64)
+        ok = (cr[:, 0] >= 0) & (cr[:, 0] < w) & (cr[:, 1] >= 0) & (cr[:, 1] < h)
+        flat = cr[ok, 1] * w + cr[ok, 0]
+        counts = np.bincount(flat, minlength=h * w)
+    occupied = counts.reshape(h, w) >= cfg.min_voxels_per_cell
+    return OccupancyGrid(
+        origin=np.asarray(origin, dtype=np.float64),
+        cell_m=cell,
+        blocked=occupied | ~grid_obs,
+        observed=grid_obs,
+    )

@@ -1,0 +1,220 @@
+"""Goal selection, 8-connected A* with an obstacle-distance cost, line-of-sight shortening.
+
+Step cost = step length x (1 + ``obstacle_weight`` x max(0, 1 - clearance / ``comfort_m``)):
+paths keep away from furniture where there is room, and still squeeze through where there is
+not. The heuristic (octile distance) never overestimates that cost, so A* stays optimal.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from dovsg.navigation.grid import NavigationError, OccupancyGrid
+
+_SQRT2 = float(np.sqrt(2.0))
+_STEPS = [(-1, -1, _SQRT2), (-1, 0, 1.0), (-1, 1, _SQRT2), (0, -1, 1.0), (0, 1, 1.0)]
+_STEPS += [(1, -1, _SQRT2), (1, 0, 1.0), (1, 1, _SQRT2)]
+
+
+@dataclass(frozen=True)
+class PlanCosts:
+    obstacle_weight: float = 2.0  # ours: doubles the cost of a step touching the inflated edge
+    comfort_m: float = 0.3  # ours: clearance beyond which a cell costs nothing extra
+
+
+@dataclass(frozen=True)
+class NavGoal:
+    x: float
+    y: float
+    yaw: float  # facing the nearest target point
+    distance_m: float  # from the goal to the nearest target point
+
+
+def cost_map(grid: OccupancyGrid, costs: PlanCosts | None = None) -> NDArray[np.float64]:
+    """(H, W) per-cell cost multiplier (>= 1) from the clearance."""
+    c = costs or PlanCosts()
+    clear = grid.clearance_m()
+    return np.asarray(1.0 + c.obstacle_weight * np.clip(1.0 - clear / c.comfort_m, 0.0, 1.0))
+
+
+def astar(
+    free: NDArray[np.bool_],
+    cost: NDArray[np.float64],
+    start: tuple[int, int],
+    goal: tuple[int, int],
+) -> list[tuple[int, int]] | None:
+    """8-connected A* over ``free`` cells; a diagonal move needs both side cells free (no
+    corner cutting). Returns the (row, col) cells from start to goal, or None."""
+    h, w = free.shape
+    for name, (r, c) in (("start", start), ("goal", goal)):
+        if not (0 <= r < h and 0 <= c < w) or not free[r, c]:
+            raise NavigationError(f"{name} cell {(r, c)} is not free")
+    g = np.full(h * w, np.inf)
+    parent = np.full(h * w, -1, dtype=np.int64)
+    closed = np.zeros(h * w, dtype=bool)
+    gr, gc = goal
+    s = start[0] * w + start[1]
+    g[s] = 0.0
+    heap: list[tuple[float, float, int]] = [(0.0, 0.0, s)]
+    free_flat = free.reshape(-1)
+    cost_flat = cost.reshape(-1)
+    cmin = float(cost.min()) if cost.size else 1.0
+    goal_i = gr * w + gc
+    while heap:
+        _, gs, i = heapq.heappop(heap)
+        if closed[i]:
+            continue
+        closed[i] = True
+        if i == goal_i:
+            break
+        r, c = divmod(i, w)
+        for dr, dc, step in _STEPS:
+            nr, nc = r + dr, c + dc
+            if nr < 0 or nr >= h or nc < 0 or nc >= w:
+                continue
+            j = nr * w + nc
+            if closed[j] or not free_flat[j]:
+                continue
+            if dr and dc and not (free_flat[r * w + nc] and free_flat[nr * w + c]):
+                continue
+            ng = gs + step * 0.5 * (cost_flat[i] + cost_flat[j])
+            if ng < g[j]:
+                g[j] = ng
+                parent[j] = i
+                ar, ac = abs(nr - gr), abs(nc - gc)
+                hh = cmin * (max(ar, ac) + (_SQRT2 - 1.0) * min(ar, ac))
+                heapq.heappush(heap, (ng + hh, ng, j))
+    if not closed[goal_i]:
+        return None
+    path = [goal_i]
+    while path[-1] != s:
+        path.append(int(parent[path[-1]]))
+    return [divmod(int(i), w) for i in reversed(path)]
+
+
+def line_free(free: NDArray[np.bool_], a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether the straight segment between two cell centres crosses free cells only
+    (sampled at a third of a cell, plus the cells either side of each sample's corner)."""
+    n = int(np.ceil(3 * max(abs(b[0] - a[0]), abs(b[1] - a[1])))) + 1
+    t = np.linspace(0.0, 1.0, n)
+    rr = a[0] + t * (b[0] - a[0]) + 0.5
+    cc = a[1] + t * (b[1] - a[1]) + 0.5
+    # a sample near a cell corner must clear every cell it is within 0.25 cells of
+    cells = [
+        (np.floor(rr + dr).astype(np.int64), np.floor(cc + dc).astype(np.int64))
+        for dr in (-0.25, 0.25)
+        for dc in (-0.25, 0.25)
+    ]
+    h, w = free.shape
+    for r, c in cells:
+        if r.min() < 0 or c.min() < 0 or r.max() >= h or c.max() >= w:
+            return False
+        if not free[r, c].all():
+            return False
+    return True
+
+
+def shorten(free: NDArray[np.bool_], cells: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Greedy line-of-sight shortening: from each kept cell jump to the farthest later cell
+    in sight. Keeps the first and last cells."""
+    if len(cells) <= 2:
+        return list(cells)
+    out = [cells[0]]
+    i = 0
+    while i < len(cells) - 1:
+        j = len(cells) - 1
+        while j > i + 1 and not line_free(free, cells[i], cells[j]):
+            j -= 1
+        out.append(cells[j])
+        i = j
+    return out
+
+
+def reachable_from(free: NDArray[np.bool_], start: tuple[int, int]) -> NDArray[np.bool_]:
+    """(H, W) free cells 8-connected to ``start``."""
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+    lab = labels[start]
+    if lab == 0:
+        raise NavigationError(f"start cell {start} is not free")
+    return np.asarray(labels == lab)
+
+
+def select_goal(
+    grid: OccupancyGrid,
+    free: NDArray[np.bool_],
+    start_xy: tuple[float, float],
+    target_points: NDArray[np.float64],
+    standoff_m: float,
+    max_distance_m: float | None = None,
+) -> NavGoal:
+    """The reachable free cell whose distance to the target's nearest point is closest to
+    ``standoff_m`` (ties broken by the straight distance from the start), facing that point.
+
+    ``max_distance_m`` (optional) rejects cells farther than that from the target."""
+    tp = np.asarray(target_points, dtype=np.float64).reshape(-1, 3)[:, :2]
+    if not len(tp):
+        raise NavigationError("target has no points")
+    start_rc = tuple(int(v) for v in grid.cell_of(start_xy))
+    if not bool(grid.inside(np.asarray(start_rc))):
+        raise NavigationError(f"start {start_xy} lies outside the grid")
+    reach = reachable_from(free, (start_rc[0], start_rc[1]))
+    rc = np.argwhere(reach)
+    xy = grid.centre_of(rc)
+    d, nearest = cKDTree(tp).query(xy)
+    ok = np.ones(len(rc), dtype=bool) if max_distance_m is None else d <= max_distance_m
+    if not ok.any():
+        raise NavigationError(f"no reachable cell within {max_distance_m} m of the target")
+    score = np.abs(d - standoff_m) + 1e-3 * np.linalg.norm(xy - np.asarray(start_xy), axis=1)
+    score[~ok] = np.inf
+    k = int(np.argmin(score))
+    look = tp[nearest[k]] - xy[k]
+    return NavGoal(
+        float(xy[k, 0]), float(xy[k, 1]), float(np.arctan2(look[1], look[0])), float(d[k])
+    )
+
+
+@dataclass(frozen=True)
+class Plan:
+    cells: list[tuple[int, int]]  # the raw A* cells
+    waypoints: NDArray[np.float64]  # (N, 2) world x, y after shortening, start first
+    goal: NavGoal
+    length_m: float
+
+
+def plan_path(
+    grid: OccupancyGrid,
+    radius_m: float,
+    start_xy: tuple[float, float],
+    target_points: NDArray[np.float64],
+    standoff_m: float,
+    costs: PlanCosts | None = None,
+    max_distance_m: float | None = None,
+) -> Plan:
+    """Inflate, choose the goal, search, shorten. The start cell is freed if the robot sits
+    inside the inflated margin (after a drift) so it can always drive out."""
+    free = grid.traversable(radius_m)
+    start_rc = grid.cell_of(start_xy)
+    if not bool(grid.inside(start_rc)):
+        raise NavigationError(f"start {start_xy} lies outside the grid")
+    sr, sc = int(start_rc[0]), int(start_rc[1])
+    if not free[sr, sc]:
+        if grid.blocked[sr, sc]:
+            raise NavigationError(f"start {start_xy} is on an obstacle or unobserved cell")
+        free = free.copy()
+        free[sr, sc] = True
+    goal = select_goal(grid, free, start_xy, target_points, standoff_m, max_distance_m)
+    goal_rc = grid.cell_of((goal.x, goal.y))
+    cells = astar(free, cost_map(grid, costs), (sr, sc), (int(goal_rc[0]), int(goal_rc[1])))
+    if cells is None:  # select_goal only picks reachable cells
+        raise NavigationError("no path to the goal")
+    short = shorten(free, cells)
+    wp = grid.centre_of(np.asarray(short, dtype=np.int64))
+    wp[0] = start_xy
+    length = float(np.linalg.norm(np.diff(wp, axis=0), axis=1).sum()) if len(wp) > 1 else 0.0
+    return Plan(cells, wp, goal, length)
