@@ -14,8 +14,10 @@ Three parts, each reported separately:
 
 ``mapped`` builds the graph on the mapper's objects (oracle perception with its realism noise,
 noisy rendered depth) for the first ``mapped_rooms`` rooms; map objects are matched one-to-one
-to instances by voxel IoU (the mapping benchmark's matching) and unmatched instances count as
-misses. ``sga`` (local scene-graph accuracy after updates) needs the memory update: ``null``.
+to instances by voxel IoU >= 0.5 (the mapping benchmark's matching) and unmatched instances
+count as misses; ``mapped_iou25`` repeats it with IoU >= 0.25 as a diagnostic (map objects on
+noisy depth are ~1.5x larger than the instances, so many true pairs fall below 0.5).
+``sga`` (local scene-graph accuracy after updates) needs the memory update: ``null``.
 """
 
 from __future__ import annotations
@@ -112,7 +114,21 @@ def _mapped_graph_scores(
         {c: e for c, e in pred.edges.items() if c not in matching or to_gt[c] in gt_obs.edges},
     )
     errs = wrong_edges(scored, gt_obs, matching)
+    # diagnostic: the same with a lenient match (noisy depth makes map objects ~1.5x larger)
+    loose = score_map(omap, truth, iou_threshold=0.25)
+    loose_match = {oid: gt_id[iid] for oid, iid, _ in loose.matches if iid in gt_id}
+    loose_to_gt = {**loose_match, "floor": "floor"}
+    loose_scored = SceneGraph(
+        pred.nodes,
+        {
+            c: e
+            for c, e in pred.edges.items()
+            if c not in loose_match or loose_to_gt[c] in gt_obs.edges
+        },
+    )
     return {
+        "scores_iou25": relation_scores(loose_scored, gt_obs, loose_match),
+        "matched_iou25": len(loose_match),
         "scores": relation_scores(scored, gt_obs, matching),
         "objects": len(omap),
         "matched": len(matching),
@@ -190,6 +206,7 @@ def score_sim(
     mapped = [r["mapped"] for r in out if r.get("mapped")]
     return {
         "mapped": pooled([m["scores"] for m in mapped]) if mapped else None,
+        "mapped_iou25": pooled([m["scores_iou25"] for m in mapped]) if mapped else None,
         "mapped_room_exact_match": float(np.mean([m["exact_match"] for m in mapped]))
         if mapped
         else None,
@@ -278,6 +295,7 @@ def run_relations_bench(
         "gt_objects": _strip(sim["observed"]) if sim else None,
         "gt_objects_all": _strip(sim["all"]) if sim else None,
         "mapped": _strip(sim["mapped"]) if sim else None,
+        "mapped_iou25": _strip(sim["mapped_iou25"]) if sim else None,
         "sga": None,
         "room_exact_match": {
             "gt_objects": sim["room_exact_match"] if sim else None,
@@ -296,7 +314,7 @@ def run_relations_bench(
 
 def markdown(res: dict[str, Any]) -> str:
     rows = []
-    for name in ("layouts", "gt_objects", "gt_objects_all", "mapped"):
+    for name in ("layouts", "gt_objects", "gt_objects_all", "mapped", "mapped_iou25"):
         block = res.get(name)
         for rel in RELATIONS:
             if block is None:
