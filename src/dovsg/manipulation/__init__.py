@@ -1,0 +1,23 @@
+"""Manipulation: heuristic grasps, their ranking, a slot for learned grasp generators, and
+the place pose."""
+
+from dovsg.manipulation.grasp import (
+    GraspCandidate,
+    GraspError,
+    GraspGenerator,
+    grasp_cost,
+    heuristic_grasps,
+    rank_grasps,
+)
+from dovsg.manipulation.place import place_pose, place_position
+
+__all__ = [
+    "GraspCandidate",
+    "GraspError",
+    "GraspGenerator",
+    "grasp_cost",
+    "heuristic_grasps",
+    "place_pose",
+    "place_position",
+    "rank_grasps",
+]
