@@ -84,7 +84,7 @@ class OdometryConfig:
     loop_min_separation: int = param(5, "ours", "skip the most recent keyframes (local edges)")
     loop_max_candidates: int = param(4, "ours", "closest candidates verified per keyframe")
     loop_min_overlap: float = param(
-        0.3, "ours", "share of valid pixels with a correspondence to accept a verified edge"
+        0.6, "ours: redkitchen", "share of source pixels matched to accept an edge (good: ~0.85)"
     )
     loop_max_correction_m: float = param(
         0.3, "ours", "a verified edge may move the guess by at most this (else a false match)"

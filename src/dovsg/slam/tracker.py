@@ -116,17 +116,18 @@ def track(
             if keyframes[kf_id].frame != prev.index:
                 promote(prev)
                 kf_id = len(keyframes) - 1
-            guess = velocity
-            reg = register(img, keyframes[kf_id].image, guess, cfg)
-            if not _plausible(reg, guess, cfg):
-                still = register(img, keyframes[kf_id].image, np.eye(4), cfg)
-                reg = still if _plausible(still, np.eye(4), cfg) else reg
+            # From the motion guess and from no motion; keep the result that explains the
+            # most pixels (low overlap is how a diverged registration shows).
+            tries = [
+                (register(img, keyframes[kf_id].image, g, cfg), g) for g in (velocity, np.eye(4))
+            ]
+            reg, guess = max(tries, key=lambda rg: rg[0].overlap if rg[0].ok else -1.0)
         if reg.ok and reg.overlap >= cfg.track_min_overlap:
             transform, info = reg.transform, reg.information
         else:
             failures += 1
-            log.warning("frame %d: odometry lost; using the constant-velocity guess", i)
-            transform, info = guess, np.eye(6)
+            log.warning("frame %d: odometry lost; holding the previous pose", i)
+            transform, info = invert(graph.poses[kf_id]) @ prev.pose, np.eye(6)
         pose = graph.poses[kf_id] @ transform
         velocity = invert(prev.pose) @ pose
         current = _Tracked(i, img, pose, transform, info, kf_id)
