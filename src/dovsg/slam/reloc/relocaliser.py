@@ -183,6 +183,8 @@ class FeatureRelocaliser:
             init, inliers = estimate.base_pose, estimate.inliers
             ranked = sorted(estimate.inlier_keyframes.items(), key=lambda kv: -kv[1])
             icp_kfs = [kf for kf, _ in ranked[: int(cfg.icp_keyframes)]]
+            # a 3-D-only estimate may leave no keyframe with image inliers: use the retrieved
+            icp_kfs = icp_kfs or keyframes[: int(cfg.icp_keyframes)]
         elif guess is not None:  # PnP found nothing: try the prior, ICP must then convince
             init, inliers = guess, 0
             icp_kfs = keyframes[: int(cfg.icp_keyframes)]
