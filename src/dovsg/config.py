@@ -184,6 +184,11 @@ class MappingConfig:
         "ours",
         "subsample masks to ~2 pixels per voxel edge at their far depth; 0 = all pixels",
     )
+    min_text_similarity: float = param(
+        0.7,
+        "ours: issue 6 bench",
+        "(cos+1)/2 of labels needed to associate/merge (keys on a nightstand stay keys); 0 = off",
+    )
     lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
     lift_edge_margin_px: int = param(
         0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"

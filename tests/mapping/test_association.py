@@ -89,3 +89,15 @@ def test_greedy_assign() -> None:
     s = np.array([[0.9, 0.8], [0.7, 0.74], [-np.inf, 0.76]])
     assert greedy_assign(s, 0.75).tolist() == [0, -1, 1]
     assert greedy_assign(np.zeros((2, 0)), 0.75).tolist() == [-1, -1]
+
+
+def test_text_gate_keeps_small_objects_off_their_support() -> None:
+    v = _unit([1, 0, 0])
+    keys_text, table_text = _unit([1, 0, 0]), _unit([0, 1, 0])
+    table = _obj("o0", _cube((0, 0, 0), n=10), v, table_text)
+    keys = LiftedDetection.of(_cube((0.02, 0.02, 0.09), n=2), "keys", 0.9, v, keys_text)
+    gated = score_matrix([keys], _table([table]), MappingConfig(), "hash")
+    assert gated[0, 0] == -np.inf  # labels too different: the keys start their own object
+    open_cfg = MappingConfig(min_text_similarity=0.0)
+    s = score_matrix([keys], _table([table]), open_cfg, "hash")[0, 0]
+    assert s == pytest.approx(0.5 * 1.0 + 0.4 * 1.0 + 0.1 * 0.5)  # the paper's rule joins them

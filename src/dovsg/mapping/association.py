@@ -13,6 +13,15 @@ A feature missing on either side drops its term and the remaining weights are re
 (handle, knob, ...) is never associated with a non-part or vice versa (ours: a handle lies
 entirely against its cabinet, so s_geo = 1 would otherwise glue it to the cabinet).
 
+Label gate (ours, ``mapping.min_text_similarity`` = 0.7, 0 restores the paper's rule): a pair
+whose s_text is under the gate is not a candidate. A flat or small object lying on furniture
+(keys on a nightstand) has every voxel within one voxel of the furniture, so s_geo = 1 and
+s >= 0.75 for any visual score above 0.5: without the gate it is swallowed. With MiniLM,
+unrelated labels score 0.55-0.68 and 85 % of the synonym pairs >= 0.7. On the simulated kitchen
+and bedroom the gate raised recall from 0.89 / 0.72 to 0.94 / 0.88 at about equal precision
+(over-segmentation rose from 0.06 / 0.03 to 0.08 / 0.19: those objects now exist, but their
+support still holds some of their voxels).
+
 Each detection joins its best-scoring object if s > delta_sim (0.75), else it starts a new
 object (greedy, many detections may join one object, as in the release).
 
@@ -136,6 +145,8 @@ def score_matrix(
                 geo = bruteforce_geometric(det.voxels, obj.voxels, cfg.nn_radius_voxels)
             vis = feature_similarity(det.visual_feature, obj.visual_feature)
             text = feature_similarity(det.text_feature, obj.text_feature)
+            if text is not None and text < cfg.min_text_similarity:
+                continue
             out[i, j] = combine(geo, vis, text, cfg)
     return out
 

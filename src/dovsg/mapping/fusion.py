@@ -93,6 +93,8 @@ def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
     )
     vis = feature_similarity(a.visual_feature, b.visual_feature)
     text = feature_similarity(a.text_feature, b.text_feature)
+    if text is not None and text < cfg.min_text_similarity:
+        return -np.inf
     return combine(geo, vis, text, cfg)
 
 
