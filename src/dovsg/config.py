@@ -343,6 +343,10 @@ class ChangeConfig:
     appeared_seen_empty_fraction: float = param(
         0.3, "ours", "a new object appeared if stored views saw through this share of it"
     )
+    duplicate_overlap: float = param(
+        0.3, "ours", "a new object this much within reach of a same-label one is that one"
+    )
+    duplicate_radius_vox: int = param(2, "ours", "reach of that test, in voxels")
     reid_visual_min: float = param(
         0.8, "ours", "cosine of visual features for a new object to take a removed one's id"
     )

@@ -41,6 +41,7 @@ from dovsg.errors import DatasetError, DovsgError
 from dovsg.geometry.voxels import sorted_lookup
 from dovsg.graph import changed_object_ids, update_graph
 from dovsg.graph.scene_graph import SceneGraph
+from dovsg.mapping.fusion import absorb
 from dovsg.mapping.mapper import Mapper
 from dovsg.mapping.objects import MapObject, ObjectMap
 from dovsg.perception.base import Detection
@@ -111,6 +112,7 @@ def update_objects(
     new_map, _ = mapper.finalize(cfg.mapping.min_detections_update)
     t2 = time.perf_counter()
     created = [oid for oid in new_map.ids() if oid not in before]
+    created = [c for c in created if not absorb_duplicate(new_map, c, before, cfg)]
     lost = [o for o in objects if o.id not in new_map]
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
     renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
@@ -166,6 +168,34 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
+    """Fold a new object into an existing one of the same label it overlaps (ours).
+
+    The robot's views come from other heights and angles than the scan's, so a re-observed
+    object sometimes fails association and starts a duplicate; one that lies on (within
+    ``change.duplicate_radius_vox`` of) an existing same-label object's voxels is that object.
+    """
+    new = objects[oid]
+    lo, hi = new.voxels.bounds()
+    pad = cfg.change.duplicate_radius_vox * new.voxels.size
+    best, best_share = None, cfg.change.duplicate_overlap
+    for other in objects:
+        if other.id not in existing or other.label != new.label or not len(other.voxels):
+            continue
+        olo, ohi = other.voxels.bounds()
+        if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
+            continue
+        share = float(
+            new.voxels.has_neighbour(other.voxels, cfg.change.duplicate_radius_vox).mean()
+        )
+        if share >= best_share:
+            best, best_share = other, share
+    if best is None:
+        return False
+    absorb(best, objects.remove(oid))
+    return True
 
 
 def drop_old_place(new_map: ObjectMap, old: ObjectMap, change: Change) -> Change:
