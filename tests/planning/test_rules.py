@@ -158,6 +158,10 @@ def test_deterministic():
              ("Place", "mug", "sink")],
         ),
         (
+            "Would you fetch my reading glasses? They are on the nightstand.",
+            bring("reading glasses", "nightstand"),
+        ),
+        (
             "Go to the fridge and get me a beer from it.",
             [("Go to", "fridge", None), *bring("beer", "fridge")],
         ),

@@ -377,6 +377,19 @@ def parse_clause(tokens: list[str], previous: Clause | None) -> Clause | None:
         return None
     if tokens in (["back"], ["come", "back"], ["go", "back"]):
         return Clause(GO, "go", name=BACK, text=text)
+    if (
+        previous is not None
+        and len(tokens) > 2
+        and tokens[0] in {"it", "they", "those", "these", "that"}
+        and tokens[1] in {"is", "are", "was", "were", "should", "might", "may", "must"}
+    ):
+        # "Would you fetch my glasses? They are on the nightstand.": where the object is
+        args = _parse_args([t for t in tokens[2:] if t != "be"])
+        place = next((_name(t) for _, t in args.pps if _name(t)), None)
+        if place is None:
+            raise InstructionParseError(f"cannot read {text!r}")
+        previous.source = previous.source or place
+        return None
     verb, frame, rest = _verb(tokens)
     if verb is not None:
         if frame == GO:
