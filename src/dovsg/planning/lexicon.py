@@ -63,6 +63,8 @@ _FORMS: dict[str, tuple[str, ...]] = {
     "locate": ("locates", "locating", "located"),
     "look": ("looks", "looking", "looked"),
     "search": ("searches", "searching", "searched"),
+    "check": ("checks", "checking", "checked"),
+    "inspect": ("inspects", "inspecting", "inspected"),
 }
 
 # Frames: PICK (take it in the gripper), FETCH (pick and bring to the person), PUT (place
@@ -83,7 +85,7 @@ MOVE_VERBS = frozenset({"carry", "transfer", "deliver", "transport", "send"})
 CARRY_VERBS = MOVE_VERBS | {"take", "bring", "get", "fetch", "move"}
 GO_VERBS = frozenset(
     {"go", "head", "walk", "navigate", "drive", "travel", "proceed", "come", "approach", "visit",
-     "find", "locate", "look", "search"}
+     "find", "locate", "look", "search", "check", "inspect"}
 )  # fmt: skip
 # GO verbs that take their target after a preposition ("go to X", "look for X").
 GO_PREPOSITIONS = frozenset({"to", "for", "toward", "towards", "into", "over", "up"})
