@@ -49,6 +49,7 @@ from dovsg.cli import (  # noqa: E402,F401
     map_cmd,
     memory_cmd,
     models_cmd,
+    nav_cmd,
     plan_cmd,
     reloc_cmd,
     robot_cmd,

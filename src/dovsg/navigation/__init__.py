@@ -1,10 +1,17 @@
 """Navigation: occupancy grid from the memory, goal selection, A*, path following."""
 
 from dovsg.navigation.follower import DriveResult, PathFollower, drive, unicycle_step
-from dovsg.navigation.grid import NavigationError, OccupancyGrid, build_grid
+from dovsg.navigation.grid import (
+    BandRadius,
+    NavigationError,
+    OccupancyGrid,
+    build_grid,
+    layered_traversable,
+)
 from dovsg.navigation.planner import NavGoal, Plan, PlanCosts, astar, plan_path, select_goal
 
 __all__ = [
+    "BandRadius",
     "DriveResult",
     "NavGoal",
     "NavigationError",
@@ -15,6 +22,7 @@ __all__ = [
     "astar",
     "build_grid",
     "drive",
+    "layered_traversable",
     "plan_path",
     "select_goal",
     "unicycle_step",

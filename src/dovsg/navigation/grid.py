@@ -88,7 +88,8 @@ def build_grid(
     voxels: Sequence[VoxelSet],
     cfg: NavigationConfig | None = None,
     *,
-    bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+    bounds: tuple[Sequence[float] | NDArray[np.float64], Sequence[float] | NDArray[np.float64]]
+    | None = None,
     observed: NDArray[np.bool_] | None = None,
     margin_m: float = 0.0,
 ) -> OccupancyGrid:
@@ -136,3 +137,41 @@ def build_grid(
         blocked=occupied | ~grid_obs,
         observed=grid_obs,
     )
+
+
+@dataclass(frozen=True)
+class BandRadius:
+    """The robot's floor-plane radius for obstacles between two heights (a robot is often
+    narrow low down and wider where its arm sticks out)."""
+
+    z_min_m: float
+    z_max_m: float
+    radius_m: float
+
+
+def layered_traversable(
+    voxels: Sequence[VoxelSet],
+    profile: Sequence[BandRadius],
+    cfg: NavigationConfig | None = None,
+    *,
+    observed: NDArray[np.bool_] | None = None,
+) -> tuple[OccupancyGrid, NDArray[np.bool_]]:
+    """One grid per height band on a common frame, each inflated by its own radius; a cell is
+    traversable when it is in all of them. Returns (the grid of the whole band, the mask)."""
+    cfg = cfg or NavigationConfig()
+    if not profile:
+        raise NavigationError("empty robot height profile")
+    full = build_grid(voxels, cfg, observed=observed)
+    h, w = full.shape
+    hi = full.origin + (np.array([w, h]) - 0.5) * full.cell_m
+    bounds = (full.origin + 0.5 * full.cell_m, hi)
+    free = np.ones(full.shape, dtype=bool)
+    for band in profile:
+        sub = NavigationConfig(
+            **{**cfg.__dict__, "band_min_m": band.z_min_m, "band_max_m": band.z_max_m}
+        )
+        g = build_grid(voxels, sub, bounds=bounds, observed=full.observed)
+        if g.shape != full.shape:
+            raise NavigationError(f"band grid {g.shape} != {full.shape}")
+        free &= g.traversable(band.radius_m)
+    return full, free

@@ -120,25 +120,40 @@ def line_free(free: NDArray[np.bool_], a: tuple[int, int], b: tuple[int, int]) -
     return True
 
 
-def shorten(free: NDArray[np.bool_], cells: list[tuple[int, int]]) -> list[tuple[int, int]]:
+def shorten(
+    free: NDArray[np.bool_],
+    cells: list[tuple[int, int]],
+    turn_free: NDArray[np.bool_] | None = None,
+) -> list[tuple[int, int]]:
     """Greedy line-of-sight shortening: from each kept cell jump to the farthest later cell
-    in sight. Keeps the first and last cells."""
+    in sight. Keeps the first and last cells.
+
+    ``turn_free`` (optional): cells where the robot may turn in place (for a robot whose arm
+    sticks out in front); the jump then goes to the farthest visible such cell when there is
+    one, so the corners of the path are where turning is safe."""
     if len(cells) <= 2:
         return list(cells)
     out = [cells[0]]
     i = 0
-    while i < len(cells) - 1:
-        j = len(cells) - 1
+    last = len(cells) - 1
+    while i < last:
+        j = last
         while j > i + 1 and not line_free(free, cells[i], cells[j]):
             j -= 1
+        if turn_free is not None and j < last:
+            k = j
+            while k > i + 1 and not turn_free[cells[k]]:
+                k -= 1
+            j = k if turn_free[cells[k]] else j
         out.append(cells[j])
         i = j
     return out
 
 
 def reachable_from(free: NDArray[np.bool_], start: tuple[int, int]) -> NDArray[np.bool_]:
-    """(H, W) free cells 8-connected to ``start``."""
-    labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+    """(H, W) free cells A* can reach from ``start``: 4-connected components, since a
+    diagonal step needs both side cells free (no corner cutting)."""
+    labels, _ = ndimage.label(free)
     lab = labels[start]
     if lab == 0:
         raise NavigationError(f"start cell {start} is not free")
@@ -152,11 +167,14 @@ def select_goal(
     target_points: NDArray[np.float64],
     standoff_m: float,
     max_distance_m: float | None = None,
+    goal_ok: NDArray[np.bool_] | None = None,
 ) -> NavGoal:
     """The reachable free cell whose distance to the target's nearest point is closest to
     ``standoff_m`` (ties broken by the straight distance from the start), facing that point.
 
-    ``max_distance_m`` (optional) rejects cells farther than that from the target."""
+    ``max_distance_m`` (optional) rejects cells farther than that from the target;
+    ``goal_ok`` (optional, (H, W)) restricts the goal to those cells (e.g. where the robot can
+    turn in place to face the target)."""
     tp = np.asarray(target_points, dtype=np.float64).reshape(-1, 3)[:, :2]
     if not len(tp):
         raise NavigationError("target has no points")
@@ -168,8 +186,13 @@ def select_goal(
     xy = grid.centre_of(rc)
     d, nearest = cKDTree(tp).query(xy)
     ok = np.ones(len(rc), dtype=bool) if max_distance_m is None else d <= max_distance_m
+    if goal_ok is not None:
+        ok &= goal_ok[rc[:, 0], rc[:, 1]]
     if not ok.any():
-        raise NavigationError(f"no reachable cell within {max_distance_m} m of the target")
+        raise NavigationError(
+            f"no reachable goal cell (max distance {max_distance_m} m, goal mask applied: "
+            f"{goal_ok is not None})"
+        )
     score = np.abs(d - standoff_m) + 1e-3 * np.linalg.norm(xy - np.asarray(start_xy), axis=1)
     score[~ok] = np.inf
     k = int(np.argmin(score))
@@ -195,10 +218,17 @@ def plan_path(
     standoff_m: float,
     costs: PlanCosts | None = None,
     max_distance_m: float | None = None,
+    free: NDArray[np.bool_] | None = None,
+    turn_free: NDArray[np.bool_] | None = None,
 ) -> Plan:
     """Inflate, choose the goal, search, shorten. The start cell is freed if the robot sits
-    inside the inflated margin (after a drift) so it can always drive out."""
-    free = grid.traversable(radius_m)
+    inside the inflated margin (after a drift) so it can always drive out.
+
+    ``free`` (optional) replaces ``grid.traversable(radius_m)``, e.g. the AND of several
+    height bands each inflated by the robot's radius there (:func:`layered_traversable`);
+    ``turn_free`` (optional) marks cells where turning in place is safe: the goal must be one
+    (the robot turns there to face the target) and path corners prefer them."""
+    free = grid.traversable(radius_m) if free is None else free
     start_rc = grid.cell_of(start_xy)
     if not bool(grid.inside(start_rc)):
         raise NavigationError(f"start {start_xy} lies outside the grid")
@@ -208,12 +238,12 @@ def plan_path(
             raise NavigationError(f"start {start_xy} is on an obstacle or unobserved cell")
         free = free.copy()
         free[sr, sc] = True
-    goal = select_goal(grid, free, start_xy, target_points, standoff_m, max_distance_m)
+    goal = select_goal(grid, free, start_xy, target_points, standoff_m, max_distance_m, turn_free)
     goal_rc = grid.cell_of((goal.x, goal.y))
     cells = astar(free, cost_map(grid, costs), (sr, sc), (int(goal_rc[0]), int(goal_rc[1])))
     if cells is None:  # select_goal only picks reachable cells
         raise NavigationError("no path to the goal")
-    short = shorten(free, cells)
+    short = shorten(free, cells, turn_free)
     wp = grid.centre_of(np.asarray(short, dtype=np.int64))
     wp[0] = start_xy
     length = float(np.linalg.norm(np.diff(wp, axis=0), axis=1).sum()) if len(wp) > 1 else 0.0
