@@ -55,15 +55,16 @@ def astar(
     for name, (r, c) in (("start", start), ("goal", goal)):
         if not (0 <= r < h and 0 <= c < w) or not free[r, c]:
             raise NavigationError(f"{name} cell {(r, c)} is not free")
-    g = np.full(h * w, np.inf)
-    parent = np.full(h * w, -1, dtype=np.int64)
-    closed = np.zeros(h * w, dtype=bool)
+    # plain lists: element access in the search loop is several times faster than numpy's
+    g = [float("inf")] * (h * w)
+    parent = [-1] * (h * w)
+    closed = [False] * (h * w)
     gr, gc = goal
     s = start[0] * w + start[1]
     g[s] = 0.0
     heap: list[tuple[float, float, int]] = [(0.0, 0.0, s)]
-    free_flat = free.reshape(-1)
-    cost_flat = cost.reshape(-1)
+    free_flat = free.reshape(-1).tolist()
+    cost_flat = cost.reshape(-1).astype(float).tolist()
     cmin = float(cost.min()) if cost.size else 1.0
     goal_i = gr * w + gc
     while heap:
