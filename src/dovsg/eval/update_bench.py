@@ -58,9 +58,15 @@ def run_update_bench(
     perception_s: float,
     work_dir: Path | None,
     progress: Callable[[str], None] = lambda m: None,
+    max_changes: int = 4,
 ) -> dict[str, Any]:
     from dovsg.change.bootstrap import init_memory
-    from dovsg.change.update import plan_update, read_observations, relocaliser_for
+    from dovsg.change.update import (
+        UpdateRefused,
+        plan_update,
+        read_observations,
+        relocaliser_for,
+    )
     from dovsg.graph import build_graph
     from dovsg.io import open_dataset
     from dovsg.mapping.run import build_perception, load_frames, map_frames
@@ -88,19 +94,28 @@ def run_update_bench(
         if not (memory / "memory.json").is_file():
             progress(f"mapping {len(idx)} keyframes into {memory}")
             init_memory(reader, memory, cfg, "oracle", idx)
-        change = run / "changes" / "1"
-        if not (change / "change.json").is_file():
-            progress(f"applying a {level} change")
-            change = apply_change(run, level, seed, cfg)
         snap = load_memory(memory, 1)
         stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
-
-        progress("local update")
-        t0 = time.perf_counter()
-        reloc = relocaliser_for(snap, cfg)  # loading the stored index counts
-        obs = read_observations(change / "obs", cfg, "oracle")
-        plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
-        local_s = time.perf_counter() - t0
+        refused: list[str] = []
+        for attempt in range(1, max_changes + 1):
+            change = run / "changes" / str(attempt)
+            if not (change / "change.json").is_file():
+                progress(f"applying a {level} change ({attempt})")
+                change = apply_change(run, level, seed + attempt - 1, cfg)
+            progress(f"local update from {change}")
+            t0 = time.perf_counter()
+            reloc = relocaliser_for(snap, cfg)  # loading the stored index counts
+            obs = read_observations(change / "obs", cfg, "oracle")
+            try:
+                plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
+            except UpdateRefused as exc:  # timing needs a complete update: try another stop
+                refused.append(str(exc))
+                progress(str(exc))
+                continue
+            local_s = time.perf_counter() - t0
+            break
+        else:
+            raise UpdateRefused(f"every one of {max_changes} observations was refused", {})
         n_views = sum(len(o.views) for o in obs)
 
         progress(f"full rebuild from {len(idx)} keyframes + {n_views} views")
@@ -132,7 +147,8 @@ def run_update_bench(
             "reloc_index_bytes_per_m2": sizes["reloc_index"] / area_m2,
             "objects": len(snap.objects),
             "voxels": int(sum(len(o.voxels) for o in snap.objects)),
-            "relocalisation_ok": plan.report["relocalisation"]["ok"],
+            "relocalisation_refused_before": refused,
+            "change": str(change),
             "changes_reported": [
                 {k: c[k] for k in ("object", "label", "kind")} for c in plan.report["changes"]
             ],
