@@ -407,6 +407,9 @@ class NavigationConfig:
 class GroundingConfig:
     top_a: int = param(3, "release")
     top_b: int = param(5, "release")
+    min_score: float = param(
+        0.75, "ours", "best match below this ((cos + 1) / 2, i.e. cos < 0.5) is 'not found'"
+    )
 
 
 @dataclass
