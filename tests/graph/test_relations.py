@@ -134,25 +134,3 @@ def test_fruit_heaped_a_little_above_the_rim_is_still_inside() -> None:
             ]
         )
         assert (g.parent("f"), g.edges["f"].relation) == ("b", rel)
-
-
-def test_mug_sunk_into_a_noisy_counter_top_is_on_it() -> None:
-    """Noisy depth thickens a counter's top by a few voxels; the mug's bottom rows mix with it.
-
-    The counter is a container through its drawer, and the mug's voxels lie in its hull, but
-    the mug stands on the counter: most of it is above the top.
-    """
-    counter = box_voxels((0.0, 0.0, 0.0), (1.2, 0.6, 0.9), 0.01, surface=True)
-    fuzz = box_voxels((0.0, 0.0, 0.9), (1.2, 0.6, 0.93), 0.01)  # top surface 3 cm thick
-    counter = counter.union(fuzz)
-    handle = box_voxels((0.5, -0.03, 0.7), (0.7, 0.0, 0.73), 0.01)
-    mug = box_voxels((0.3, 0.2, 0.91), (0.39, 0.29, 1.01), 0.01)
-    g = build_graph(
-        [
-            MapObject("c", "counter", counter),
-            MapObject("h", "handle", handle, is_part=True),
-            MapObject("m", "mug", mug),
-        ]
-    )
-    assert g.parent("h") == "c"
-    assert (g.parent("m"), g.edges["m"].relation) == ("c", Relation.ON)

@@ -8,9 +8,7 @@ For an object X the parent edge is chosen in this order:
 2. **inside**: the innermost (smallest hull) container holding >= ``inside_ratio`` of X's voxels
    in its 3-D hull (swept ``inside_rim_allowance_m`` upwards: fruit heaped in a bowl
    protrudes a little), with X's bottom more than ``support_contact_tol_m`` below the container's
-   top (a thin phone lying on a TV stand's top shares its voxel row, yet is on it) and X's
-   centroid below that top (a mug on a counter with drawers, its bottom row in the counter's
-   noisy top surface, is on the counter).
+   top (a thin phone lying on a TV stand's top shares its voxel row, yet is on it).
    Containers are the config's container classes plus every object owning a part.
 3. **on** a supporter: an object below X whose surface under X is at most
    ``max_support_gap_m`` below X's bottom and whose surface layer's footprint covers
@@ -223,11 +221,6 @@ class RelationRules:
             if info.lo[2] >= c.hi[2] - self.cfg.support_contact_tol_m - _EPS:
                 continue
             pts = self.shape(oid).centres
-            # most of X must be below the container's top: objects on a counter or cabinet
-            # (containers through their drawers) whose bottom row mixes with the noisy top
-            # surface stay "on" it
-            if float(pts[:, 2].mean()) >= c.hi[2] - self.cfg.support_contact_tol_m:
-                continue
             # cheap bound first: the hull lies inside the container's box
             lift = np.array([0.0, 0.0, self.cfg.inside_rim_allowance_m])
             in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi) + lift), axis=1)
