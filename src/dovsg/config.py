@@ -331,6 +331,13 @@ class ChangeConfig:
         1.5, "ours", "... or within this many pixel footprints (z / f) at the voxel's depth"
     )
     removal_keep_radius_max_vox: int = param(4, "ours", "cap of that radius (4 cm at 1 cm)")
+    min_detections_new: int = param(
+        1,
+        "ours",
+        "release: mapping.min_detections_update = 2; a stop has 4 views and most changed "
+        "objects are in one (bench changes: 2 of 3 missed changes); stray detections on known "
+        "surfaces are only 'found', never reported, or fold into their object",
+    )
     moved_min_m: float = param(
         0.03, "ours", "a kept object whose centroid shifts more is reported moved (minor >= 5 cm)"
     )

@@ -2,7 +2,7 @@
 
 relocalise every observation (refuse on any failure: nothing is written) -> remove obsolete
 voxels -> perception on the new views only -> fuse into the existing objects (new objects need
-``mapping.min_detections_update`` detections) -> re-identify moved objects -> the changed-object
+``change.min_detections_new`` detections) -> re-identify moved objects -> the changed-object
 set -> local scene-graph update -> a new memory version holding the new views as keyframes and
 the change report.
 
@@ -109,7 +109,7 @@ def update_objects(
         dets = det_fn(view)
         t_perc += time.perf_counter() - tp
         mapper.integrate(view, dets)
-    new_map, _ = mapper.finalize(cfg.mapping.min_detections_update)
+    new_map, _ = mapper.finalize(cfg.change.min_detections_new)
     t2 = time.perf_counter()
     created = [oid for oid in new_map.ids() if oid not in before]
     created = [c for c in created if not absorb_duplicate(new_map, c, before, cfg)]
