@@ -428,6 +428,13 @@ class ManipulationConfig:
     top_grasp_lowering_m: float = param(0.05, "release", "lowered by min(0.05, H/3)")
     place_height_m: float = param(0.1, "paper", "drop height above the target surface")
     place_band_m: float = param(0.1, "paper", "|y - y_m| band of target points")
+    pregrasp_m: float = param(0.1, "ours", "approach starts this far back along the gripper z")
+    lift_m: float = param(0.1, "issue 11", "a pick lifts the object 10 cm above its support")
+
+
+@dataclass
+class ExecutorConfig:
+    max_attempts: int = param(2, "ours", "tries per subtask (re-grounding between) before giving up")
 
 
 @dataclass
@@ -542,6 +549,7 @@ class Config:
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
     grounding: GroundingConfig = field(default_factory=GroundingConfig)
     manipulation: ManipulationConfig = field(default_factory=ManipulationConfig)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
 

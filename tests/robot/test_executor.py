@@ -1,0 +1,107 @@
+from __future__ import annotations
+
+import json
+import zlib
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dovsg.config import Config
+from dovsg.graph import build_graph
+from dovsg.graph.layouts import box_voxels
+from dovsg.mapping.objects import MapObject
+from dovsg.planning.plan import GO_TO, PICK_UP, PLACE, Subtask
+from dovsg.robot.base_motion import pose_to_matrix
+from dovsg.robot.dummy import DummyRobot, Rect
+from dovsg.robot.executor import Executor, Memory, MemoryUpdate
+from dovsg.robot.protocol import Observation
+
+
+class WordEncoder:
+    @property
+    def dim(self) -> int:
+        return 256
+
+    def encode_text(self, texts: list[str]) -> NDArray[np.float32]:
+        out = np.zeros((len(texts), 256), np.float32)
+        for i, t in enumerate(texts):
+            for w in t.lower().split():
+                out[i] += np.random.default_rng(zlib.crc32(w.encode())).normal(size=256)
+        return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+
+
+def _memory() -> Memory:
+    v = 0.02
+    objs = {
+        "w0": MapObject("w0", "wall", box_voxels((-2.0, -2.0, 0.0), (3.0, -1.9, 1.4), v)),
+        "w1": MapObject("w1", "wall", box_voxels((-2.0, 2.4, 0.0), (3.0, 2.5, 1.4), v)),
+        "w2": MapObject("w2", "wall", box_voxels((-2.0, -2.0, 0.0), (-1.9, 2.5, 1.4), v)),
+        "w3": MapObject("w3", "wall", box_voxels((2.9, -2.0, 0.0), (3.0, 2.5, 1.4), v)),
+        "table": MapObject("table", "table", box_voxels((0.6, -0.4, 0.70), (1.2, 0.4, 0.74), 0.01)),
+        "apple": MapObject(
+            "apple", "apple", box_voxels((0.6, -0.03, 0.74), (0.66, 0.03, 0.80), 0.01)
+        ),
+        "basket": MapObject(
+            "basket", "basket", box_voxels((-0.9, 1.2, 0.0), (-0.6, 1.5, 0.2), 0.01)
+        ),
+    }
+    return Memory(list(objs.values()), build_graph(objs))
+
+
+def _robot() -> DummyRobot:
+    return DummyRobot(
+        start=(-0.8, -0.8, 0.0),
+        obstacles=[Rect("table", 0.6, -0.4, 1.2, 0.4), Rect("basket", -0.9, 1.2, -0.6, 1.5)],
+        objects={"apple": (0.63, 0.0, 0.77)},
+    )
+
+
+def test_go_to_pick_up_go_to_place_on_the_dummy_robot(tmp_path: Path) -> None:
+    robot = _robot()
+    calls: list[str] = []
+
+    def update(memory: Memory, obs: Observation) -> MemoryUpdate:
+        calls.append(obs.observation_id)
+        return MemoryUpdate(memory, robot.base_pose())  # a perfect relocalisation
+
+    ex = Executor(robot, _memory(), WordEncoder(), Config(), update=update, work_dir=tmp_path)
+    plan = [
+        Subtask(GO_TO, "apple"),
+        Subtask(PICK_UP, "apple"),
+        Subtask(GO_TO, "basket"),
+        Subtask(PLACE, "apple", "basket"),
+    ]
+    log = ex.run(plan)
+    doc = json.loads(json.dumps(ex.episode(), default=str))
+    assert [e.ok for e in log] == [True, True, True, True], doc
+    assert doc["ok"] and doc["observations"] == 4 and len(calls) == 4
+    assert log[1].attempts[-1].detail["grasp"] == "top"
+    assert not robot.is_holding()
+    # the apple was released over the basket: within its footprint, above its rim
+    pos = robot.objects["apple"]
+    assert -0.9 <= pos[0] <= -0.6 and 1.2 <= pos[1] <= 1.5 and pos[2] > 0.2
+    assert "close_gripper" in robot.log and "open_gripper" in robot.log
+
+
+def test_not_found_stops_the_episode_and_place_needs_a_held_object(tmp_path: Path) -> None:
+    ex = Executor(_robot(), _memory(), WordEncoder(), Config())
+    log = ex.run([Subtask(PICK_UP, "giraffe"), Subtask(GO_TO, "apple")])
+    assert len(log) == 1 and not log[0].ok
+    assert log[0].attempts[0].reason.startswith("not found")
+    ex2 = Executor(_robot(), _memory(), WordEncoder(), Config())
+    place = ex2.run_subtask(Subtask(PLACE, "apple", "basket"))
+    assert not place.ok and "nothing in the gripper" in place.attempts[0].reason
+    assert len(place.attempts) == Config().executor.max_attempts
+
+
+def test_relocalised_pose_replaces_the_odometry(tmp_path: Path) -> None:
+    robot = _robot()
+    fixed = pose_to_matrix(-0.8, -0.8, 0.0)
+
+    def update(memory: Memory, obs: Observation) -> MemoryUpdate:
+        return MemoryUpdate(memory, fixed)
+
+    ex = Executor(robot, _memory(), WordEncoder(), Config(), update=update, work_dir=tmp_path)
+    entry = ex.run_subtask(Subtask(GO_TO, "apple"))
+    assert entry.ok and np.allclose(robot.base_pose(), fixed)
