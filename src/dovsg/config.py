@@ -434,7 +434,7 @@ class ManipulationConfig:
 
 @dataclass
 class ExecutorConfig:
-    max_attempts: int = param(2, "ours", "tries per subtask (re-grounding between) before giving up")
+    max_attempts: int = param(2, "ours", "tries per subtask, re-grounding between them")
 
 
 @dataclass
