@@ -73,6 +73,9 @@ def bench_changes(
     height: int = typer.Option(240),
     seed: int = typer.Option(0, help="Room and trial seed."),
     work_dir: Path = typer.Option(None, help="Keep (or reuse) scans, memories and trials here."),
+    keyframe_stride: int = typer.Option(
+        None, help="Map every n-th scan frame (scan.keyframe_stride)."
+    ),
 ) -> None:
     """SCDA per level on simulated rooms (oracle perception), false changes per update."""
     from dovsg.eval.benchio import bench_document, write_bench
@@ -90,9 +93,10 @@ def bench_changes(
         seed,
         work_dir,
         progress=lambda m: err_console.print(m),
+        keyframe_stride=keyframe_stride,
     )
     results["command"] = (
-        f"dovsg bench changes --rooms {rooms} --levels {levels} --trials {trials} "
+        f"dovsg bench changes --keyframe-stride {keyframe_stride}  --rooms {rooms} --levels {levels} --trials {trials} "
         f"--frames {frames} --width {width} --height {height} --seed {seed} --json {json_out}"
     )
     doc = bench_document("changes", results, cfg)

@@ -57,7 +57,9 @@ def run_change_bench(
     seed: int,
     work_dir: Path | None,
     progress: Callable[[str], None] = lambda m: None,
+    keyframe_stride: int | None = None,
 ) -> dict[str, Any]:
+    """``keyframe_stride``: scan frames mapped into the memory (default ``scan.keyframe_stride``)."""
     from dovsg.change.bootstrap import init_memory
     from dovsg.change.update import (
         UpdateRefused,
@@ -87,8 +89,10 @@ def run_change_bench(
                 progress(f"{room}: scanning ({frames} frames, {width}x{height})")
                 scan_room(room, seed, run, cfg, frames=frames, width=width, height=height)
             reader = open_dataset(run)
-            memory = work / f"{room}-s{seed}.mem"
-            idx = list(range(0, len(reader), cfg.scan.keyframe_stride))
+            stride = keyframe_stride or cfg.scan.keyframe_stride
+            tag = "" if stride == 3 else f"-k{stride}"
+            memory = work / f"{room}-s{seed}{tag}.mem"
+            idx = list(range(0, len(reader), stride))
             if not (memory / "memory.json").is_file():
                 progress(f"{room}: mapping {len(idx)} frames into {memory}")
                 init_memory(reader, memory, cfg, "oracle", idx)
@@ -147,6 +151,7 @@ def run_change_bench(
         "paper_scda": {lv: PAPER.get(lv) for lv in levels},
         "rooms": list(rooms),
         "scan": {"frames": frames, "width": width, "height": height, "seed": seed},
+        "keyframe_stride": keyframe_stride or cfg.scan.keyframe_stride,
         "records": records,
         "wall_s": round(time.perf_counter() - t_all, 1),
     }
