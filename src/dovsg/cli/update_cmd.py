@@ -96,7 +96,8 @@ def bench_changes(
         keyframe_stride=keyframe_stride,
     )
     results["command"] = (
-        f"dovsg bench changes --keyframe-stride {keyframe_stride}  --rooms {rooms} --levels {levels} --trials {trials} "
+        f"dovsg bench changes --keyframe-stride {keyframe_stride} --rooms {rooms} "
+        f"--levels {levels} --trials {trials} "
         f"--frames {frames} --width {width} --height {height} --seed {seed} --json {json_out}"
     )
     doc = bench_document("changes", results, cfg)

@@ -59,7 +59,7 @@ def run_change_bench(
     progress: Callable[[str], None] = lambda m: None,
     keyframe_stride: int | None = None,
 ) -> dict[str, Any]:
-    """``keyframe_stride``: scan frames mapped into the memory (default ``scan.keyframe_stride``)."""
+    """``keyframe_stride``: map every n-th scan frame (default ``scan.keyframe_stride``)."""
     from dovsg.change.bootstrap import init_memory
     from dovsg.change.update import (
         UpdateRefused,
