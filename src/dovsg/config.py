@@ -403,6 +403,9 @@ class NavigationConfig:
         10, "ours", "release's 100 misses a 1 cm table top (25 voxels per 5 cm cell)"
     )
     standoff_m: float = param(0.45, "ours")
+    max_goal_distance_m: float = param(
+        0.55, "ours", "no goal cell this close to the target: unreachable (arrival test: 0.6 m)"
+    )
     linear_pid: list[float] = param([0.8, 0.1, 0.05], "release")
     angular_pid: list[float] = param([0.85, 0.05, 0.05], "release")
     max_linear_mps: float = param(0.3, "release")

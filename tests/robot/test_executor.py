@@ -105,3 +105,19 @@ def test_relocalised_pose_replaces_the_odometry(tmp_path: Path) -> None:
     ex = Executor(robot, _memory(), WordEncoder(), Config(), update=update, work_dir=tmp_path)
     entry = ex.run_subtask(Subtask(GO_TO, "apple"))
     assert entry.ok and np.allclose(robot.base_pose(), fixed)
+
+
+def test_go_to_an_unreachable_match_fails_and_tries_the_next(tmp_path: Path) -> None:
+    mem = _memory()
+    # a second apple walled in (a closed box around it): no goal within reach
+    v = 0.01
+    boxed = box_voxels((1.85, 1.45, 0.0), (2.8, 2.35, 1.0), v, surface=True)
+    mem.objects.append(MapObject("box", "box", boxed))
+    mem.objects.append(
+        MapObject("a0", "apple", box_voxels((2.47, 1.92, 0.5), (2.53, 1.98, 0.56), v))
+    )
+    ex = Executor(_robot(), mem, WordEncoder(), Config())
+    entry = ex.run_subtask(Subtask(GO_TO, "apple"))
+    ids = [a.target_id for a in entry.attempts]
+    assert entry.ok and ids == ["a0", "apple"]
+    assert all("no path" in a.reason for a in entry.attempts[:-1])

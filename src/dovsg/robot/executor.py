@@ -131,7 +131,14 @@ class Executor:
         grid = build_grid([o.voxels for o in self.memory.objects], nav)
         x, y, _ = matrix_to_pose(self.robot.base_pose())
         try:
-            plan = plan_path(grid, self.radius_m, (x, y), target.points, nav.standoff_m)
+            plan = plan_path(
+                grid,
+                self.radius_m,
+                (x, y),
+                target.points,
+                nav.standoff_m,
+                max_distance_m=nav.max_goal_distance_m,
+            )
         except NavigationError as exc:
             return Attempt(False, f"no path: {exc}", target.id)
         follower = PathFollower(plan.waypoints, plan.goal.yaw, nav)
