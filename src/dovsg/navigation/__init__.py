@@ -7,6 +7,7 @@ from dovsg.navigation.grid import (
     OccupancyGrid,
     build_grid,
     layered_traversable,
+    split_profile,
 )
 from dovsg.navigation.planner import NavGoal, Plan, PlanCosts, astar, plan_path, select_goal
 
@@ -25,5 +26,6 @@ __all__ = [
     "layered_traversable",
     "plan_path",
     "select_goal",
+    "split_profile",
     "unicycle_step",
 ]

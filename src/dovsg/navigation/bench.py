@@ -28,6 +28,7 @@ from dovsg.navigation.grid import (
     OccupancyGrid,
     build_grid,
     layered_traversable,
+    split_profile,
 )
 from dovsg.navigation.planner import PlanCosts, astar, cost_map, plan_path
 
@@ -145,18 +146,6 @@ def height_profile(robot: Any, cfg: Config, margin_m: float = 0.02) -> list[Band
         else:
             bands.append(BandRadius(z0, z1, r))
     return bands
-
-
-def split_profile(
-    profile: list[BandRadius], base_radius_m: float, wide_m: float = 0.08
-) -> tuple[list[BandRadius], list[BandRadius]]:
-    """(bands below the first one wider than the base by ``wide_m``, the rest): the robot
-    drives with the first (the forward-reaching arm tip stays over the path ahead while it
-    drives straight) and needs all of them to turn in place."""
-    for i, b in enumerate(profile):
-        if b.radius_m > base_radius_m + wide_m:
-            return profile[:i] or profile[:1], profile[i:]
-    return profile, []
 
 
 def _targets(world: Any, rng: np.random.Generator, count: int, band_max_m: float) -> list[Any]:

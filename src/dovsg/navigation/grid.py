@@ -175,3 +175,15 @@ def layered_traversable(
             raise NavigationError(f"band grid {g.shape} != {full.shape}")
         free &= g.traversable(band.radius_m)
     return full, free
+
+
+def split_profile(
+    profile: list[BandRadius], base_radius_m: float, wide_m: float = 0.08
+) -> tuple[list[BandRadius], list[BandRadius]]:
+    """(bands below the first one wider than the base by ``wide_m``, the rest): the robot
+    drives with the first (the forward-reaching arm tip stays over the path ahead while it
+    drives straight) and needs all of them to turn in place."""
+    for i, b in enumerate(profile):
+        if b.radius_m > base_radius_m + wide_m:
+            return profile[:i] or profile[:1], profile[i:]
+    return profile, []

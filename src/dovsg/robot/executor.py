@@ -26,7 +26,16 @@ from dovsg.config import Config
 from dovsg.graph.scene_graph import SceneGraph
 from dovsg.manipulation import GraspError, heuristic_grasps, place_pose, rank_grasps
 from dovsg.mapping.objects import MapObject
-from dovsg.navigation import NavigationError, PathFollower, build_grid, drive, plan_path
+from dovsg.navigation import (
+    BandRadius,
+    NavigationError,
+    PathFollower,
+    build_grid,
+    drive,
+    layered_traversable,
+    plan_path,
+    split_profile,
+)
 from dovsg.perception.base import TextEncoder
 from dovsg.planning.grounding import Grounded, NotFound, ground
 from dovsg.planning.plan import GO_TO, PICK_UP, PLACE, Subtask
@@ -86,12 +95,16 @@ class Executor:
         cfg: Config | None = None,
         *,
         radius_m: float | None = None,
+        profile: list[BandRadius] | None = None,
         update: MemoryUpdater | None = None,
         work_dir: Path | None = None,
     ) -> None:
         self.robot, self.memory, self.encoder = robot, memory, encoder
         self.cfg = cfg or Config()
         self.radius_m = robot.description.base_radius_m if radius_m is None else radius_m
+        # per-height radii (e.g. dovsg.navigation.bench.height_profile); the bands up to the
+        # first much wider than the base are for driving, all of them for turning in place
+        self.profile = profile
         self.update, self.work_dir = update, work_dir
         self.observations = 0
         self.log: list[SubtaskLog] = []
@@ -128,7 +141,13 @@ class Executor:
     # ---- skills --------------------------------------------------------------------------
     def go_to(self, target: Grounded) -> Attempt:
         nav = self.cfg.navigation
-        grid = build_grid([o.voxels for o in self.memory.objects], nav)
+        voxels = [o.voxels for o in self.memory.objects]
+        grid = build_grid(voxels, nav)
+        free = turn_free = None
+        if self.profile:
+            drive_bands, _ = split_profile(self.profile, self.robot.description.base_radius_m)
+            _, free = layered_traversable(voxels, drive_bands, nav)
+            _, turn_free = layered_traversable(voxels, self.profile, nav)
         x, y, _ = matrix_to_pose(self.robot.base_pose())
         try:
             plan = plan_path(
@@ -138,6 +157,8 @@ class Executor:
                 target.points,
                 nav.standoff_m,
                 max_distance_m=nav.max_goal_distance_m,
+                free=free,
+                turn_free=turn_free,
             )
         except NavigationError as exc:
             return Attempt(False, f"no path: {exc}", target.id)
