@@ -121,3 +121,13 @@ def test_go_to_an_unreachable_match_fails_and_tries_the_next(tmp_path: Path) -> 
     ids = [a.target_id for a in entry.attempts]
     assert entry.ok and ids == ["a0", "apple"]
     assert all("no path" in a.reason for a in entry.attempts[:-1])
+
+
+def test_pick_up_refuses_objects_wider_than_the_gripper() -> None:
+    mem = _memory()
+    wide = box_voxels((0.6, -0.3, 0.74), (0.72, -0.18, 0.78), 0.01)  # 12 cm across
+    mem.objects.append(MapObject("a0", "apple", wide))
+    ex = Executor(_robot(), mem, WordEncoder(), Config())
+    assert ex.run_subtask(Subtask(GO_TO, "apple")).ok
+    entry = ex.run_subtask(Subtask(PICK_UP, "apple"))
+    assert not entry.ok and "wider than the gripper" in entry.attempts[0].reason

@@ -182,8 +182,14 @@ class Executor:
             )
         except GraspError as exc:
             return Attempt(False, str(exc), target.id)
+        opening = self.robot.description.gripper_width_m
+        reasons = [
+            f"{c.kind}: {c.width_m:.3f} m wider than the gripper"
+            for c in cands
+            if c.width_m >= opening
+        ]
+        cands = [c for c in cands if c.width_m < opening]
         home = self.robot.arm_joints()
-        reasons = []
         for cand in cands:
             grasp = cand.tcp_to_base
             pre = grasp.copy()
