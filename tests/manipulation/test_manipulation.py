@@ -123,3 +123,11 @@ def test_place_drop_height_formula() -> None:
     assert m[:3, 3] == pytest.approx(p)
     with pytest.raises(GraspError, match="behind"):
         place_position(pts * np.array([-1.0, 1.0, 1.0]))
+
+
+def test_top_grasp_keeps_the_fingertips_off_the_support() -> None:
+    cfg = ManipulationConfig()
+    # a 3 cm-high flat case on a table at 0.75 m: H/3 = 1 cm lowering would put the TCP at
+    # 0.77 m, the fingertips on the table; the clamp keeps the TCP 4 cm above the bottom
+    g = heuristic_grasps(_box((0.5, -0.02, 0.75), (0.6, 0.02, 0.78)), cfg)[0]
+    assert g.tcp_to_base[2, 3] == pytest.approx(0.75 + cfg.fingertip_below_tcp_m)

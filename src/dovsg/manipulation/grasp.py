@@ -7,7 +7,10 @@ Heuristic: from the target's points, H = vertical extent and W = the narrow hori
 extent (the minor axis of the footprint, by PCA of x, y). A tall object (H > 2 W,
 ``side_grasp_aspect``) is grasped from the side at mid-height, approaching horizontally from
 the robot, fingers closing horizontally; anything else top-down at the footprint centre,
-the TCP lowered min(0.05, H / 3) below the top, fingers closing across the narrow side.
+the TCP lowered min(0.05, H / 3) below the top, fingers closing across the narrow side; the
+TCP stays ``fingertip_below_tcp_m`` above the object's bottom (our TCP is the pad centre, and
+the fingertips reach below it), so low objects are taken higher rather than the fingers
+hitting the table.
 
 Ranking (release): cost = 0.7 x rotation + 0.3 x translation from the gripper's start pose,
 rotation the geodesic angle in radians / pi (in [0, 1]) and translation in metres, so the
@@ -103,7 +106,9 @@ def heuristic_grasps(
         for sign in (1.0, -1.0):
             out.append(GraspCandidate(_pose(_frame(approach, sign * fingers), pos), "side", width))
     else:
-        pos = np.array([centre[0], centre[1], z_hi - min(cfg.top_grasp_lowering_m, height / 3)])
+        # the rule's lowering, but never so low that the fingertips touch the support
+        z = max(z_hi - min(cfg.top_grasp_lowering_m, height / 3), z_lo + cfg.fingertip_below_tcp_m)
+        pos = np.array([centre[0], centre[1], z])
         fingers = np.array([minor[0], minor[1], 0.0])
         for sign in (1.0, -1.0):
             rot = _frame(np.array([0.0, 0.0, -1.0]), sign * fingers)
