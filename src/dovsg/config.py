@@ -434,7 +434,7 @@ class ManipulationConfig:
     pregrasp_m: float = param(0.1, "ours", "approach starts this far back along the gripper z")
     lift_m: float = param(0.1, "issue 11", "a pick lifts the object 10 cm above its support")
     fingertip_below_tcp_m: float = param(
-        0.04, "ours", "open fingers reach 3.5 cm below the sim xArm TCP (measured) + 5 mm"
+        0.055, "ours", "sim xArm finger links reach 3.5 (open) - 4.7 (closed) cm below the TCP"
     )
 
 
