@@ -28,8 +28,8 @@ def _is_rotation(m: np.ndarray) -> bool:
 
 
 def test_flat_object_gets_a_top_down_grasp_lowered_by_the_rule() -> None:
-    # a 20 x 6 cm box, 6 cm high, long side along x: fingers must close along y
-    pts = _box((0.5, -0.03, 0.70), (0.7, 0.03, 0.76))
+    # a 20 x 6 cm box, 9 cm high, long side along x: fingers must close along y
+    pts = _box((0.5, -0.03, 0.70), (0.7, 0.03, 0.79))
     cands = heuristic_grasps(pts)
     assert {c.kind for c in cands} == {"top"} and len(cands) == 2
     for c in cands:
@@ -37,7 +37,7 @@ def test_flat_object_gets_a_top_down_grasp_lowered_by_the_rule() -> None:
         assert _is_rotation(m)
         assert np.allclose(m[:3, 2], [0, 0, -1])  # approach straight down
         assert abs(m[1, 1]) == pytest.approx(1.0, abs=1e-6)  # fingers along y
-        assert m[:3, 3] == pytest.approx([0.6, 0.0, 0.76 - min(0.05, 0.06 / 3)])
+        assert m[:3, 3] == pytest.approx([0.6, 0.0, 0.79 - min(0.05, 0.09 / 3)])
         assert c.width_m == pytest.approx(0.06)
     # an 18 cm-high, 20 cm-wide box: H / 3 = 6 cm, lowered by the 5 cm cap
     tall = heuristic_grasps(_box((0.5, -0.1, 0.7), (0.7, 0.1, 0.88)))[0]
