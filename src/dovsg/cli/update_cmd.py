@@ -74,7 +74,7 @@ def bench_changes(
     seed: int = typer.Option(0, help="Room and trial seed."),
     work_dir: Path = typer.Option(None, help="Keep (or reuse) scans, memories and trials here."),
     keyframe_stride: int = typer.Option(
-        None, help="Map every n-th scan frame (scan.keyframe_stride)."
+        1, help="Map every n-th scan frame (1: 20 keyframes of 60 miss small objects)."
     ),
 ) -> None:
     """SCDA per level on simulated rooms (oracle perception), false changes per update."""
