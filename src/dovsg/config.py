@@ -433,6 +433,9 @@ class ManipulationConfig:
     place_band_m: float = param(0.1, "paper", "|y - y_m| band of target points")
     pregrasp_m: float = param(0.1, "ours", "approach starts this far back along the gripper z")
     lift_m: float = param(0.1, "issue 11", "a pick lifts the object 10 cm above its support")
+    place_max_radius_m: float = param(
+        0.6, "ours", "place on the part of a large target within this of the base (arm reach)"
+    )
     fingertip_below_tcp_m: float = param(
         0.055, "ours", "sim xArm finger links reach 3.5 (open) - 4.7 (closed) cm below the TCP"
     )

@@ -109,10 +109,10 @@ def test_place_drop_height_formula() -> None:
     cfg = ManipulationConfig()
     # a bowl ahead: a 12 cm rim on the near side, 2 cm floor, a 30 cm rim far away
     rng = np.random.default_rng(0)
-    floor = np.c_[rng.uniform(0.5, 0.7, 200), rng.uniform(-0.1, 0.1, 200), np.full(200, 0.72)]
-    near_rim = np.c_[np.full(20, 0.5), rng.uniform(-0.05, 0.05, 20), np.full(20, 0.82)]
-    far_wall = np.c_[np.full(20, 0.69), rng.uniform(-0.05, 0.05, 20), np.full(20, 1.0)]
-    side = np.c_[rng.uniform(0.5, 0.6, 20), np.full(20, 0.3), np.full(20, 1.2)]  # |y-ym| > 0.1
+    floor = np.c_[rng.uniform(0.4, 0.6, 200), rng.uniform(-0.1, 0.1, 200), np.full(200, 0.72)]
+    near_rim = np.c_[np.full(20, 0.4), rng.uniform(-0.05, 0.05, 20), np.full(20, 0.82)]
+    far_wall = np.c_[np.full(20, 0.59), rng.uniform(-0.05, 0.05, 20), np.full(20, 1.0)]
+    side = np.c_[rng.uniform(0.4, 0.5, 20), np.full(20, 0.3), np.full(20, 1.2)]  # |y-ym| > 0.1
     pts = np.concatenate([floor, near_rim, far_wall, side])
     p = place_position(pts, cfg)
     xm, ym = np.median(pts[:, 0]), np.median(pts[:, 1])
@@ -131,3 +131,14 @@ def test_top_grasp_keeps_the_fingertips_off_the_support() -> None:
     # 0.77 m, the fingertips on the table; the clamp keeps the TCP 4 cm above the bottom
     g = heuristic_grasps(_box((0.5, -0.02, 0.75), (0.6, 0.02, 0.78)), cfg)[0]
     assert g.tcp_to_base[2, 3] == pytest.approx(0.75 + cfg.fingertip_below_tcp_m)
+
+
+def test_place_on_a_large_table_uses_its_reachable_part() -> None:
+    cfg = ManipulationConfig()
+    top = _box((0.3, -0.6, 0.75), (1.5, 0.6, 0.75), n=40)  # a 1.2 m table top ahead
+    p = place_position(top, cfg)
+    assert np.hypot(p[0], p[1]) <= cfg.place_max_radius_m
+    assert p[2] == pytest.approx(0.85)
+    # a target wholly within reach is unaffected (the paper's median)
+    small = _box((0.4, -0.1, 0.7), (0.5, 0.1, 0.8))
+    assert place_position(small, cfg)[:2] == pytest.approx(np.median(small[:, :2], axis=0))

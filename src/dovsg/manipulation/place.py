@@ -4,6 +4,10 @@ With the target's points in the robot base frame (x forward), (x_m, y_m) is thei
 the drop height is 0.1 m (``place_height_m``) above the highest target point in the strip
 between the robot and that median, 0 <= x <= x_m and |y - y_m| < 0.1 (``place_band_m``):
 the object is released just above whatever rim or surface lies on its way in.
+
+Beyond the paper: when the target reaches farther than ``place_max_radius_m`` from the base
+(a table, a counter) so that the paper's drop point is out of reach, only its points within
+that radius count: the drop point lands on the part of the surface the arm can reach.
 """
 
 from __future__ import annotations
@@ -25,6 +29,11 @@ def place_position(
     if not len(pts) or not np.isfinite(pts).all():
         raise GraspError(f"need finite target points to place on, got {len(pts)}")
     xm, ym = np.median(pts[:, 0]), np.median(pts[:, 1])
+    # a large target (a table) whose median is out of reach: use its part within reach
+    near = np.hypot(pts[:, 0], pts[:, 1]) <= cfg.place_max_radius_m
+    if np.hypot(xm, ym) > cfg.place_max_radius_m and near.any():
+        pts = pts[near]
+        xm, ym = np.median(pts[:, 0]), np.median(pts[:, 1])
     strip = (pts[:, 0] >= 0.0) & (pts[:, 0] <= xm) & (np.abs(pts[:, 1] - ym) < cfg.place_band_m)
     if not strip.any():
         raise GraspError(
