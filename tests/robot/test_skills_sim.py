@@ -1,0 +1,31 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dovsg.config import Config
+
+
+def test_pick_and_place_in_the_simulated_office(tmp_path: Path) -> None:
+    pytest.importorskip("pybullet")
+    from dovsg.eval.skills import pick_place_episode
+    from dovsg.navigation import build_grid
+    from dovsg.navigation.bench import oracle_voxels
+    from dovsg.sim.scan import generate_settled
+    from dovsg.sim.sim_robot import SimRobot
+
+    cfg = Config()
+    with generate_settled("office", 0, cfg) as world:
+        grid = build_grid(oracle_voxels(world, cfg), cfg.navigation)
+        starts = np.argwhere(grid.traversable(0.5))
+        sxy = grid.centre_of(starts[len(starts) // 2])
+        robot = SimRobot(world, cfg=cfg, start=(float(sxy[0]), float(sxy[1]), 0.0))
+        try:
+            out = pick_place_episode(world, robot, "glasses_case_18", "table", cfg, tmp_path)
+        finally:
+            robot.remove()
+    subtasks = out["episode"]["subtasks"]
+    assert [s["action"] for s in subtasks] == ["Go to", "Pick up", "Go to", "Place"]
+    assert (out["nav"], out["pick"], out["place"]) == (True, True, True), subtasks
