@@ -36,3 +36,42 @@ def bench_navigation(
         f"({results['episodes_run']} episodes), unreachable {len(results['unreachable_targets'])}"
     )
     emit_json(doc)
+
+
+@bench_app.command("skills")
+def bench_skills(
+    ctx: typer.Context,
+    out: Path = typer.Option(Path("benchmarks/results/skills.json"), "--json", help="Output JSON."),
+    seeds: int = typer.Option(5, help="Seeds per room."),
+    rooms: str = typer.Option("office,kitchen", help="Comma-separated room types."),
+) -> None:
+    """nav / pick / place success of Go to -> Pick up -> Go to -> Place episodes on SimRobot
+    (oracle memory and relocalisation), one chosen episode per room and seed."""
+    from dovsg.eval.benchio import bench_document, markdown_table, write_bench
+    from dovsg.eval.skills import run_skills_bench
+
+    cfg = resolve_config(ctx)
+    names = tuple(r.strip() for r in rooms.split(",") if r.strip())
+    results = run_skills_bench(cfg, rooms=names, seeds=seeds)
+    doc = bench_document("skills", results, cfg)
+    rows = [
+        [
+            e["room"],
+            e["seed"],
+            e.get("object"),
+            e.get("target"),
+            e.get("nav"),
+            e.get("pick"),
+            e.get("place"),
+        ]
+        for e in results["episodes"]
+    ]
+    head = (
+        f"# Skills benchmark\n\nnav {results['nav']}, pick {results['pick']}, place "
+        f"{results['place']} over {results['episodes_run']} episodes (oracle memory and "
+        f"relocalisation; no episode found: {', '.join(results['no_episode']) or 'none'}).\n\n"
+    )
+    table = markdown_table(["room", "seed", "object", "target", "nav", "pick", "place"], rows)
+    write_bench(out, doc, head + table + "\n")
+    err_console.print(f"nav {results['nav']}, pick {results['pick']}, place {results['place']}")
+    emit_json(doc)

@@ -132,3 +132,121 @@ def pick_place_episode(
             resting = bool(-0.01 <= lo[2] - thi[2] <= 0.03)
             verdict["place"] = bool(log.ok and not robot.is_holding() and over and resting)
     return {**verdict, "episode": ex.episode()}
+
+
+SURFACES = ("table", "desk", "counter", "nightstand", "dresser", "tv stand", "coffee table")
+
+
+def choose_episode(
+    world: Any, cfg: Config, rng: np.random.Generator
+) -> tuple[tuple[float, float, float], str, str] | None:
+    """(start, object key, target key): a visible object narrower than the gripper and a
+    furniture top, both with labels unique in the room and reachable from one random start
+    (the navigation benchmark's masks)."""
+    from dovsg.manipulation import heuristic_grasps
+    from dovsg.navigation import build_grid, layered_traversable, split_profile
+    from dovsg.navigation.bench import (
+        REACH_MARGIN_M,
+        START_CLEARANCE_M,
+        _targets,
+        feasible_starts,
+        oracle_voxels,
+    )
+    from dovsg.sim.sim_robot import SimRobot
+
+    nav = cfg.navigation
+    voxels = oracle_voxels(world, cfg)
+    grid = build_grid(voxels, nav)
+    starts = grid.traversable(START_CLEARANCE_M)
+    cells = np.argwhere(starts)
+    if not len(cells):
+        return None
+    s0 = grid.centre_of(cells[0])
+    probe = SimRobot(world, cfg=cfg, start=(float(s0[0]), float(s0[1]), 0.0))
+    try:
+        profile = height_profile(probe, cfg)
+        base_r, opening = probe.description.base_radius_m, probe.description.gripper_width_m
+    finally:
+        probe.remove()
+    drive_bands, _ = split_profile(profile, base_r)
+    _, free = layered_traversable(voxels, drive_bands, nav)
+    _, turn_free = layered_traversable(voxels, profile, nav)
+    # the phrases are the labels, so only labels that name one instance are unambiguous
+    counts: dict[str, int] = {}
+    for i in world.instances:
+        counts[i.label] = counts.get(i.label, 0) + 1
+    surfaces = [
+        i
+        for i in world.instances
+        if i.category == "furniture" and i.label in SURFACES and counts[i.label] == 1
+    ]
+    for obj in _targets(world, rng, 50, 1.0):
+        if counts[obj.label] != 1:
+            continue
+        if heuristic_grasps(_top_surface(world, obj), cfg.manipulation)[0].width_m >= opening:
+            continue
+        lo, hi = world.aabb(obj)
+        mask_o = np.zeros(grid.shape, dtype=bool)
+        ok = feasible_starts(grid, free, turn_free, starts, lo, hi, REACH_MARGIN_M)
+        mask_o[ok[:, 0], ok[:, 1]] = True
+        for tgt in rng.permutation(len(surfaces)):
+            t = surfaces[int(tgt)]
+            tlo, thi = world.aabb(t)
+            if lo[0] >= tlo[0] and hi[0] <= thi[0] and lo[1] >= tlo[1] and hi[1] <= thi[1]:
+                continue  # the object already stands on it
+            both = feasible_starts(grid, free, turn_free, mask_o, tlo, thi, REACH_MARGIN_M)
+            if len(both):
+                sxy = grid.centre_of(both[rng.integers(len(both))])
+                return (
+                    (float(sxy[0]), float(sxy[1]), float(rng.uniform(-np.pi, np.pi))),
+                    obj.key,
+                    t.key,
+                )
+    return None
+
+
+def run_skills_bench(
+    cfg: Config, rooms: tuple[str, ...] = ("office", "kitchen"), seeds: int = 5
+) -> dict[str, Any]:
+    """Rates ``nav``, ``pick``, ``place`` over one chosen episode per (room, seed); a later
+    stage counts as failed when an earlier one failed."""
+    from dovsg.sim.scan import generate_settled
+    from dovsg.sim.sim_robot import SimRobot
+
+    episodes: list[dict[str, Any]] = []
+    for room in rooms:
+        for seed in range(seeds):
+            with generate_settled(room, seed, cfg) as world:
+                choice = choose_episode(world, cfg, np.random.default_rng(seed))
+                if choice is None:
+                    episodes.append({"room": room, "seed": seed, "chosen": False})
+                    continue
+                start, obj, tgt = choice
+                robot = SimRobot(world, cfg=cfg, start=start, seed=seed)
+                try:
+                    out = pick_place_episode(world, robot, obj, tgt, cfg)
+                finally:
+                    robot.remove()
+                episodes.append(
+                    {
+                        "room": room,
+                        "seed": seed,
+                        "chosen": True,
+                        "object": obj,
+                        "target": tgt,
+                        **out,
+                    }
+                )
+    run = [e for e in episodes if e["chosen"]]
+
+    def rate(key: str) -> float | None:
+        return float(np.mean([bool(e[key]) for e in run])) if run else None
+
+    return {
+        "nav": rate("nav"),
+        "pick": rate("pick"),
+        "place": rate("place"),
+        "episodes_run": len(run),
+        "no_episode": [f"{e['room']}/{e['seed']}" for e in episodes if not e["chosen"]],
+        "episodes": episodes,
+    }
