@@ -1,20 +1,23 @@
 """The robot description the simulator's trials use (formats.md: robot description).
 
-A provisional one ships in the package (``provisional_robot.json``); the robot issue replaces
-it. Nothing robot-specific lives in code: base size, camera and observation poses come from
-the file.
+Delegates to :mod:`dovsg.robot.description` (the robot issue's loader and its shipped
+``sim_xarm6.yaml``); this module keeps the small view the scene-change and trial code needs
+(footprint, camera, observation poses as ``camera_to_base``, gripper, reach, standoff). Files in
+the older provisional layout (``provisional_robot.json``: no ``arm`` section) are still read.
+Nothing robot-specific lives in code: base size, camera and observation poses come from the
+file.
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dovsg.robot.description import RobotDescriptionError, load_description
 from dovsg.sim.spec import SimError
 from dovsg.types import Intrinsics
 
@@ -37,18 +40,34 @@ class RobotDescription:
 
 
 def load_robot(path: str | Path | None = None) -> RobotDescription:
-    """Read a robot description (default: the provisional one shipped with dovsg.sim)."""
-    if path is None:
-        text = resources.files("dovsg.sim").joinpath("provisional_robot.json").read_text("utf-8")
-        where = "dovsg/sim/provisional_robot.json"
-    else:
-        where = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise SimError(f"{path}: cannot read robot description ({exc})") from None
+    """Read a robot description (default: the shipped simulated xArm6 of dovsg.robot)."""
+    if path is not None and _is_provisional(Path(path)):
+        return _load_provisional(Path(path))
     try:
-        d = json.loads(text)
+        d = load_description(path)
+    except RobotDescriptionError as exc:
+        raise SimError(str(exc)) from None
+    poses = d.camera_to_base_poses()
+    if not poses:
+        raise SimError(f"{d.source}: no observation pose states its camera_to_base")
+    return RobotDescription(
+        d.name, d.base_radius_m, d.camera, poses, d.gripper_width_m, d.reach_m, d.standoff_m
+    )
+
+
+def _is_provisional(path: Path) -> bool:
+    if path.suffix.lower() != ".json":
+        return False
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False  # the main loader reports the problem
+    return isinstance(data, dict) and "arm" not in data
+
+
+def _load_provisional(path: Path) -> RobotDescription:
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
         poses = {
             o["name"]: np.asarray(o["camera_to_base"], dtype=np.float64)
             for o in d["observation_poses"]
@@ -64,5 +83,5 @@ def load_robot(path: str | Path | None = None) -> RobotDescription:
             float(d["reach_m"]),
             float(d["standoff_m"]),
         )
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-        raise SimError(f"{where}: invalid robot description ({exc})") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SimError(f"{path}: invalid robot description ({exc})") from None
