@@ -118,3 +118,16 @@ def test_pose_given_by_camera_to_base_only_is_accepted():
     d = parse_description(data, "inline")
     assert d.observation_poses[0].joints is None
     assert list(d.camera_to_base_poses()) == ["a"]
+
+
+def test_the_simulator_loader_delegates_to_the_description():
+    from importlib import resources
+
+    from dovsg.sim.robot import load_robot
+
+    sim_view = load_robot()
+    d = load_description()
+    assert sim_view.name == d.name and sim_view.standoff_m == d.standoff_m
+    assert sim_view.observation_poses.keys() == d.camera_to_base_poses().keys()
+    old = load_robot(str(resources.files("dovsg.sim").joinpath("provisional_robot.json")))
+    assert len(old.observation_poses) == 4  # the older provisional shape is still read
