@@ -255,8 +255,9 @@ def test_writer_killed_mid_save_leaves_previous_version_loadable(tmp_path: Path)
         assert_same_objects(om, snap.objects)
         assert [k.id for k in snap.keyframes] == ["kf0"]
     assert killed_mid_save >= 1
-    if last_mid_save:
-        assert any((root / "tmp").iterdir())  # debris of a killed writer ...
+    # a writer killed mid-save may leave debris in tmp/ (none if it died before writing: the
+    # next writer sweeps stale debris first, so its presence here is a race); the next commit
+    # must leave tmp/ empty
     store = MemoryStore(root)
     v = store.commit(Snapshot(om, build_graph(om)), "after the crash")
     assert v == store.versions()[-1] and not any((root / "tmp").iterdir())  # ... swept by the next
