@@ -94,6 +94,8 @@ def test_redkitchen_floor_and_table(redkitchen):
         assert np.degrees(np.arccos(abs(normal[2]))) < 3.0
         assert len(idx) > 0.3 * len(band)
         if expect_height is not None:
-            height = -model[3] / normal[2]
+            # the inliers' median height: RANSAC's own model can sit anywhere within its
+            # 2 cm threshold of the surface
+            height = float(np.median(band[np.asarray(idx), 2]))
             assert abs(height - expect_height) < tol
     assert 1.0 < fa.camera_height_m < 2.0

@@ -60,6 +60,9 @@ def _ransac(view: ViewMatches, sel: NDArray[np.bool_], threshold: float, iters: 
 
     if int(sel.sum()) < MIN_RANSAC_POINTS:
         return None
+    # OpenCV's RANSAC draws from a process-wide generator: seed it so a query's pose does not
+    # depend on what ran before it in the process
+    cv2.setRNGSeed(0)
     ok, rvec, tvec, inl = cv2.solvePnPRansac(
         view.xyz[sel].astype(np.float64),
         view.uv[sel].astype(np.float64),
