@@ -70,7 +70,12 @@ def multiscale_coloured_icp(
         voxel = float(voxels[s])
         source = source_full.voxel_down_sample(voxel)
         if len(source.points) > cfg.icp_max_source_points:
-            source = source.random_down_sample(cfg.icp_max_source_points / len(source.points))
+            # seeded thinning: Open3D's random_down_sample draws from a process-wide generator,
+            # which made a query's pose depend on what ran before it
+            keep = np.random.default_rng(s).choice(
+                len(source.points), cfg.icp_max_source_points, replace=False
+            )
+            source = source.select_by_index(np.sort(keep).tolist())
         target_np = target_at_scale(s)
         if crop is not None:
             inside = crop(target_np.xyz, pose)
