@@ -6,7 +6,9 @@ Every ``dovsg bench NAME --json OUT`` builds its results dict, then calls :func:
 from __future__ import annotations
 
 import resource
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -49,3 +51,16 @@ def write_bench(out: Path, doc: dict[str, Any], markdown: str) -> tuple[Path, Pa
     md_path = out.with_suffix(".md")
     atomic_write_text(md_path, markdown + footer)
     return out, md_path
+
+
+@contextmanager
+def work_folder(work_dir: Path | None, prefix: str) -> Iterator[Path]:
+    """The benchmark's working folder: ``work_dir`` (kept, reused between runs) or a
+    temporary one removed afterwards."""
+    if work_dir is not None:
+        path = Path(work_dir)
+        path.mkdir(parents=True, exist_ok=True)
+        yield path
+        return
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        yield Path(tmp)

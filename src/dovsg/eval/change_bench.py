@@ -8,14 +8,13 @@ trials are independent. Relocalisation failures count as updates that detected n
 
 from __future__ import annotations
 
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from dovsg.config import Config
-from dovsg.eval.benchio import markdown_table
+from dovsg.eval.benchio import markdown_table, work_folder
 from dovsg.eval.change_detection import (
     UpdateScore,
     instance_voxels,
@@ -71,18 +70,11 @@ def run_change_bench(
     from dovsg.memory import load_memory
     from dovsg.sim.scan import scan_room
 
-    tmp = None
-    if work_dir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="dovsg-bench-changes-")
-        work = Path(tmp.name)
-    else:
-        work = Path(work_dir)
-        work.mkdir(parents=True, exist_ok=True)
     size = cfg.voxel.size_m
     per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
-    try:
+    with work_folder(work_dir, "dovsg-bench-changes-") as work:
         for room in rooms:
             run = work / f"{room}-s{seed}"
             if not (run / "scan.json").is_file():
@@ -137,9 +129,6 @@ def run_change_bench(
                         f"false {len(score.false)}"
                         + (" (relocalisation refused)" if "refused" in rec else "")
                     )
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
     summary = {lv: scda(s) for lv, s in per_level.items()}
     all_scores = [s for v in per_level.values() for s in v]
     return {

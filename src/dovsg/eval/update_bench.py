@@ -16,14 +16,13 @@ side perceives. Stored sizes come from the memory's blobs of version 1, per m2 o
 from __future__ import annotations
 
 import resource
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from dovsg.config import Config
-from dovsg.eval.benchio import markdown_table
+from dovsg.eval.benchio import markdown_table, work_folder
 
 
 def _blob_bytes(memory: Path, rels: list[str]) -> int:
@@ -74,14 +73,7 @@ def run_update_bench(
     from dovsg.sim.changes import apply_change
     from dovsg.sim.scan import scan_room
 
-    tmp = None
-    if work_dir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="dovsg-bench-update-")
-        work = Path(tmp.name)
-    else:
-        work = Path(work_dir)
-        work.mkdir(parents=True, exist_ok=True)
-    try:
+    with work_folder(work_dir, "dovsg-bench-update-") as work:
         run = work / f"{room}-{int(area_m2)}m2-s{seed}-{frames}f"
         if not (run / "scan.json").is_file():
             progress(f"scanning {room} ({area_m2} m2, {frames} frames, {width}x{height})")
@@ -156,9 +148,6 @@ def run_update_bench(
             "area_m2": area_m2,
             "scan": {"frames": frames, "width": width, "height": height, "seed": seed},
         }
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
 
 
 def markdown(r: dict[str, Any]) -> str:
