@@ -19,5 +19,5 @@ def synthetic():
 @pytest.fixture
 def redkitchen() -> Path:
     if not (REDKITCHEN / "camera-intrinsics.txt").is_file():
-        pytest.skip(f"shared 7-Scenes data not found at {REDKITCHEN} (only in the project's CI)")
+        pytest.skip(f"real 7-Scenes frames not found at {REDKITCHEN} (kept beside the repo)")
     return REDKITCHEN
