@@ -11,6 +11,8 @@ from numpy.typing import NDArray
 from dovsg.mapping.objects import ObjectMap
 from dovsg.memory.export import object_colour
 
+Arrow = tuple[Sequence[float], Sequence[float], str]
+
 
 def plot_top_view(
     objects: ObjectMap,
@@ -19,8 +21,12 @@ def plot_top_view(
     title: str = "object map (top view)",
     highlight: Iterable[str] = (),
     path_xy: Sequence[NDArray[np.float64]] | None = None,
+    stops_xy: Sequence[NDArray[np.float64]] | None = None,
+    arrows: Sequence[Arrow] = (),
 ) -> Path:
-    """Write a PNG; ``highlight`` ids get a red outline, ``path_xy`` a robot path line."""
+    """Write a PNG; ``highlight`` ids get a red outline, ``path_xy`` a robot path line,
+    ``stops_xy`` triangles (where the robot observed) and ``arrows`` (from, to, text) blue
+    arrows (e.g. the simulator's ground-truth moves)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -45,6 +51,18 @@ def plot_top_view(
     if path_xy is not None and len(path_xy):
         p = np.asarray(path_xy)
         ax.plot(p[:, 0], p[:, 1], "-", color="black", lw=1.5, label="robot path")
+    if stops_xy is not None and len(stops_xy):
+        q = np.asarray(stops_xy)
+        ax.plot(q[:, 0], q[:, 1], "^", color="black", ms=7, label="observation stops")
+    for start, end, text in arrows:
+        ax.annotate(
+            "",
+            xy=(end[0], end[1]),
+            xytext=(start[0], start[1]),
+            arrowprops={"arrowstyle": "->", "color": "tab:blue", "lw": 2},
+        )
+        ax.text(end[0], end[1], text, fontsize=7, color="tab:blue", ha="left", va="bottom")
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper right", fontsize=7)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
