@@ -361,6 +361,24 @@ class ChangeConfig:
         0.9, "ours", "the same for an object not observed now that stays in the map (moved far)"
     )
     reid_text_min: float = param(0.9, "ours", "label agreement when the labels differ in name")
+    reid_unique_visual_min: float = param(
+        0.8,
+        "ours: bench changes",
+        "reid_unseen_visual_min when the label is unique in the map (a banana moved 2 m: 0.83)",
+    )
+    resight_box_share: float = param(
+        0.5,
+        "ours: bench changes",
+        "a new object this much inside an unseen same-kind object's box (+ margin) is that "
+        "object seen from another side (a fridge), folded into it, never 'moved'",
+    )
+    resight_box_margin_m: float = param(0.05, "ours", "margin of that box")
+    lift_depth_max_m: float = param(
+        3.5,
+        "ours: bench changes",
+        "update views are lifted up to this depth (scan.depth_max_m = 2 m is the hand-held "
+        "scan's; a robot stop sees changed objects at 2.5-3 m: 6 of 18 kitchen trials)",
+    )
 
 
 @dataclass

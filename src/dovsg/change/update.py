@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -23,12 +24,15 @@ import numpy as np
 
 from dovsg.change.detect import (
     MOVED,
+    REMOVED,
     Change,
     detect_changes,
     promote_contents,
     reidentify,
     rename,
+    same_kind,
 )
+from dovsg.change.reloc_index import extend_database
 from dovsg.change.removal import (
     RemovalOutcome,
     RemovalThresholds,
@@ -101,7 +105,12 @@ def update_objects(
     t0 = time.perf_counter()
     removal = remove_obsolete(objects, views, cfg)
     t1 = time.perf_counter()
-    mapper = Mapper(cfg, object_map=copy_objects(removal.objects), expected_frames=len(views))
+    # a robot stop sees changed objects farther away than the hand-held scan did
+    lift_cfg = replace(
+        cfg,
+        scan=replace(cfg.scan, depth_max_m=max(cfg.scan.depth_max_m, cfg.change.lift_depth_max_m)),
+    )
+    mapper = Mapper(lift_cfg, object_map=copy_objects(removal.objects), expected_frames=len(views))
     before = set(mapper.map.ids())
     t_perc = 0.0
     for view, det_fn in zip(views, per_view, strict=True):
@@ -116,19 +125,26 @@ def update_objects(
     lost = [o for o in objects if o.id not in new_map]
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
     renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
+    created = [c for c in created if c in renames or not absorb_resighted(new_map, c, before, cfg)]
     # a large move leaves the old place out of the new views, so the old copy is neither seen
     # through nor re-observed: an unobserved object of the same kind may have moved here too
-    # (ours; stricter features)
+    # (ours; stricter features, unless no other object in the map has its label)
     unseen = [
         o
         for o in objects
         if o.id in new_map and new_map[o.id].n_detections == o.n_detections and not o.is_part
     ]
-    rest = [new_map[c] for c in created if c not in renames]
-    strict = replace(cfg.change, reid_visual_min=cfg.change.reid_unseen_visual_min)
-    for new_id, old_id in reidentify(unseen, rest, strict).items():
-        new_map.remove(old_id)  # the stale copy at the old place
-        renames[new_id] = old_id
+    label_count = Counter(o.label for o in objects)
+    for group, cosine in (
+        (unseen, cfg.change.reid_unseen_visual_min),
+        ([o for o in unseen if label_count[o.label] == 1], cfg.change.reid_unique_visual_min),
+    ):
+        rest = [new_map[c] for c in created if c not in renames]
+        free = [o for o in group if o.id in new_map]
+        strict = replace(cfg.change, reid_visual_min=cosine)
+        for new_id, old_id in reidentify(free, rest, strict).items():
+            new_map.remove(old_id)  # the stale copy at the old place
+            renames[new_id] = old_id
     rename(new_map, renames)
     old_with_held = copy_objects(objects)
     for h in held:
@@ -196,6 +212,77 @@ def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
         return False
     absorb(best, objects.remove(oid))
     return True
+
+
+def absorb_resighted(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
+    """Fold a new object into an existing one of the same kind whose box holds most of it (ours).
+
+    A big object seen from a side the scan never saw (the back of a fridge, under another
+    label name) fails association; with its voxels mostly inside the old object's box it is
+    that object seen again, not a second one that would then be re-identified as ``moved``.
+    """
+    new = objects[oid]
+    if not len(new.voxels):
+        return False
+    pts = new.voxels.centres()
+    margin = cfg.change.resight_box_margin_m
+    best, best_share = None, cfg.change.resight_box_share
+    for other in objects:
+        if other.id not in existing or not len(other.voxels):
+            continue
+        if same_kind(other, new, replace(cfg.change, reid_visual_min=-1.0)) is None:
+            continue
+        lo, hi = other.voxels.bounds()
+        share = float(np.all((pts >= lo - margin) & (pts <= hi + margin), axis=1).mean())
+        if share >= best_share:
+            best, best_share = other, share
+    if best is None:
+        return False
+    absorb(best, objects.remove(oid))
+    return True
+
+
+def carry_parts(
+    changes: list[Change], objects: ObjectMap, old: ObjectMap, graph: SceneGraph
+) -> list[Change]:
+    """A part reported removed whose owner moved moved with it (ours: a drawer's handle).
+
+    The handle's old voxels are seen through when the drawer opens, but the handle is too
+    small to be re-detected reliably; it keeps its id and follows its owner's translation
+    (the owner's centroid shift, an estimate: only the owner's observed side is kept).
+    """
+    moved = {c.object: c for c in changes if c.kind == MOVED}
+    out = []
+    for c in changes:
+        edge = graph.edges.get(c.object)
+        owner = moved.get(edge.parent) if edge is not None else None
+        part = old.objects.get(c.object)
+        if (
+            c.kind != REMOVED
+            or part is None
+            or not part.is_part
+            or owner is None
+            or edge is None
+            or edge.relation.value != "belong"
+            or c.object in objects
+            or owner.old_centroid is None
+            or owner.new_centroid is None
+        ):
+            out.append(c)
+            continue
+        move = np.eye(4)
+        move[:3, 3] = np.subtract(owner.new_centroid, owner.old_centroid)
+        carried = replace(part, voxels=part.voxels.transformed(move), meta=dict(part.meta))
+        objects.add(carried)
+        out.append(
+            replace(
+                c,
+                kind=MOVED,
+                new_centroid=carried.centroid().tolist(),
+                evidence={**c.evidence, "carried_by": owner.object},
+            )
+        )
+    return out
 
 
 def drop_old_place(new_map: ObjectMap, old: ObjectMap, change: Change) -> Change:
@@ -364,6 +451,8 @@ def plan_update(
     upd = update_objects(
         objects, posed, perceivers, cfg, held=list(held.values()), keyframes=stored_views
     )
+    upd.changes = carry_parts(upd.changes, upd.objects, objects, graph)
+    upd.changed_ids = changed_object_ids(objects, upd.objects)
     version = version_from + 1
     t_map = time.perf_counter()
     new_graph = update_graph(graph, upd.objects, upd.changed_ids, cfg, version=version)
@@ -423,10 +512,16 @@ def update_memory(
         extras.pop(HELD_EXTRA, None)
         if plan.still_held:
             extras[HELD_EXTRA] = encode_held(plan.still_held)
-    keyframes = list(snap.keyframes) + [
+    new_keyframes = [
         replace(Keyframe.from_frame(v), id=f"v{version}-{v.observation_id or 'obs'}-{v.frame_id}")
         for v in plan.posed
     ]
+    keyframes = list(snap.keyframes) + new_keyframes
+    db = getattr(reloc, "database", None)
+    if db is not None:  # the next relocalisation must be able to match the new views
+        db = extend_database(db, plan.posed, cfg.reloc, [k.id for k in new_keyframes])
+        extras[RELOC_EXTRA] = db.to_arrays()
+    t_index = time.perf_counter()
     snap_new = replace(
         snap,
         objects=plan.update.objects,
@@ -443,7 +538,8 @@ def update_memory(
         "read": t_read - t0,
         "reloc_database": t_db - t_read,
         **plan.seconds,
-        "commit": t_commit - t_plan,
+        "reloc_index": t_index - t_plan,
+        "commit": t_commit - t_index,
         "total": t_commit - t0,
     }
     return MemoryUpdate(snap.version, got, plan.report, plan.update, plan.graph, seconds)

@@ -22,6 +22,8 @@ from dovsg.eval.change_detection import (
     scda,
     score_update,
 )
+from dovsg.eval.local_sga import SgaTrial, local_sga, sga_summary
+from dovsg.graph.scene_graph import SceneGraph
 
 PAPER = {"minor": 0.9537, "appearance": 0.9322, "positional": 0.9423}
 
@@ -72,6 +74,7 @@ def run_change_bench(
 
     size = cfg.voxel.size_m
     per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
+    sga_level: dict[str, list[SgaTrial]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
     with work_folder(work_dir, "dovsg-bench-changes-") as work:
@@ -91,7 +94,9 @@ def run_change_bench(
             snap = load_memory(memory, 1)
             reloc = relocaliser_for(snap, cfg)
             stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
-            old_match = match_objects(snap.objects, _truth_of_reader(reader, idx, size))
+            scan_truth = _truth_of_reader(reader, idx, size)
+            old_match = match_objects(snap.objects, scan_truth)
+            gt_before = SceneGraph.read(run / "gt" / "scene_graph.json")
             for level in levels:
                 for trial in _trial_dirs(run, level, trials, seed, cfg):
                     change = trial / "change"
@@ -104,6 +109,8 @@ def run_change_bench(
                     except UpdateRefused as exc:
                         score = score_update([], truth, old_match, {})
                         rec["refused"] = exc.report["relocalisation"]["observations"]
+                        # the graph was not updated: counted as wrong
+                        sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
                     else:
                         new_truth: dict[str, Any] = {}
                         for o in obs:
@@ -114,6 +121,15 @@ def run_change_bench(
                                 )
                         new_match = match_objects(plan.update.objects, new_truth)
                         score = score_update(plan.report["changes"], truth, old_match, new_match)
+                        sga = score_sga(
+                            plan.graph,
+                            plan.update.objects,
+                            scan_truth,
+                            new_truth,
+                            gt_before,
+                            SceneGraph.read(change / "scene_graph.json"),
+                            [str(t["object"]) for t in truth],
+                        )
                         rec["reported"] = [
                             {k: c[k] for k in ("object", "label", "kind")}
                             for c in plan.report["changes"]
@@ -121,8 +137,10 @@ def run_change_bench(
                         rec["found"] = len(plan.report.get("found", []))
                         rec["seconds"] = {k: round(v, 3) for k, v in plan.seconds.items()}
                     rec.update(score.to_dict())
+                    rec["sga"] = sga.to_dict()
                     rec["wall_s"] = round(time.perf_counter() - t0, 2)
                     per_level[level].append(score)
+                    sga_level[level].append(sga)
                     records.append(rec)
                     progress(
                         f"{room} {trial.name}: detected {len(score.detected)}/{len(score.truth)}, "
@@ -136,6 +154,7 @@ def run_change_bench(
         "false_changes_per_update": scda(all_scores)["false_changes_per_update"],
         "trials": {lv: len(per_level[lv]) for lv in levels},
         "per_level": summary,
+        "local_sga": {lv: sga_summary(sga_level[lv])["sga"] for lv in levels},
         "refused_updates": sum(1 for r in records if "refused" in r),
         "paper_scda": {lv: PAPER.get(lv) for lv in levels},
         "rooms": list(rooms),
@@ -144,6 +163,24 @@ def run_change_bench(
         "records": records,
         "wall_s": round(time.perf_counter() - t_all, 1),
     }
+
+
+def score_sga(
+    graph: SceneGraph,
+    objects: Any,
+    scan_truth: dict[str, Any],
+    new_truth: dict[str, Any],
+    before: SceneGraph,
+    after: SceneGraph,
+    changed: list[str],
+) -> SgaTrial:
+    """Local SGA of one updated graph. Map objects are matched against the scene after the
+    change: unchanged instances keep their scan voxels, changed ones have only what the
+    stop's views saw of them (their old voxels are gone)."""
+    truth = {n: v for n, v in scan_truth.items() if n not in set(changed)}
+    for name, vs in new_truth.items():
+        truth[name] = vs if name not in truth else truth[name].union(vs)
+    return local_sga(graph, match_objects(objects, truth), before, after, changed)
 
 
 def _read_json(path: Path) -> Any:
@@ -169,6 +206,7 @@ def markdown(results: dict[str, Any]) -> str:
                 s["scda"],
                 results["paper_scda"].get(lv),
                 s["false_changes_per_update"],
+                results.get("local_sga", {}).get(lv),
             ]
         )
     return (
@@ -182,6 +220,7 @@ def markdown(results: dict[str, Any]) -> str:
                 "SCDA",
                 "paper SCDA",
                 "false changes / update",
+                "local SGA",
             ],
             rows,
         )

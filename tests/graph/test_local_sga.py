@@ -1,0 +1,70 @@
+"""Local SGA: the focus set and the per-trial score on small hand-made graphs."""
+
+from __future__ import annotations
+
+from dovsg.eval.local_sga import focus_objects, local_sga, sga_summary
+from dovsg.graph.scene_graph import Node, SceneGraph
+from dovsg.types import Edge, Relation
+
+ON, IN = Relation.ON, Relation.INSIDE
+
+
+def _graph(edges: dict[str, tuple[str, Relation]]) -> SceneGraph:
+    ids = {"floor", *edges, *(p for p, _ in edges.values())}
+    return SceneGraph(
+        {n: Node(n, n) for n in ids}, {c: Edge(c, p, r, "t") for c, (p, r) in edges.items()}
+    )
+
+
+BEFORE = _graph({"table": ("floor", ON), "cup": ("table", ON), "tray": ("table", ON)})
+# the cup moved from the table onto the tray
+AFTER = _graph({"table": ("floor", ON), "tray": ("table", ON), "cup": ("tray", ON)})
+MATCH = {"o1": "table", "o2": "cup", "o3": "tray"}
+
+
+def test_focus_holds_changed_and_reparented_objects() -> None:
+    assert focus_objects(BEFORE, AFTER, []) == {"cup"}
+    assert focus_objects(BEFORE, AFTER, ["tray"]) == {"cup", "tray"}
+
+
+def test_right_parent_scores_one() -> None:
+    pred = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o3", ON)})
+    trial = local_sga(pred, MATCH, BEFORE, AFTER, ["cup"])
+    assert (trial.score, trial.errors) == (1, [])
+    # a second fragment of the table is an equally right parent
+    pred2 = _graph({"o1": ("floor", ON), "o9": ("floor", ON), "o3": ("o9", ON), "o2": ("o3", ON)})
+    assert local_sga(pred2, {**MATCH, "o9": "table"}, BEFORE, AFTER, ["cup"]).score == 1
+
+
+def test_stale_parent_or_relation_scores_zero() -> None:
+    stale = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o1", ON)})
+    trial = local_sga(stale, MATCH, BEFORE, AFTER, ["cup"])
+    assert trial.score == 0 and trial.errors[0]["truth"] == ["tray", "on"]
+    wrong_rel = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o3", IN)})
+    assert local_sga(wrong_rel, MATCH, BEFORE, AFTER, ["cup"]).score == 0
+
+
+def test_unmapped_focus_and_wrong_child_edges_score_zero() -> None:
+    pred = _graph({"o1": ("floor", ON), "o3": ("o1", ON)})
+    trial = local_sga(pred, {"o1": "table", "o3": "tray"}, BEFORE, AFTER, ["cup"])
+    assert trial.score == 0 and trial.errors == [{"instance": "cup", "error": "not mapped"}]
+    # an unmatched fragment hanging on the moved cup is a wrong edge touching it
+    frag = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o3", ON), "o7": ("o2", ON)})
+    trial = local_sga(frag, MATCH, BEFORE, AFTER, ["cup"])
+    assert trial.score == 0 and trial.errors[0]["object"] == "o7"
+
+
+def test_removed_object_must_be_gone() -> None:
+    after = _graph({"table": ("floor", ON), "tray": ("table", ON)})
+    kept = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o1", ON)})
+    assert local_sga(kept, MATCH, BEFORE, after, ["cup"]).score == 0
+    gone = _graph({"o1": ("floor", ON), "o3": ("o1", ON)})
+    assert local_sga(gone, {"o1": "table", "o3": "tray"}, BEFORE, after, ["cup"]).score == 1
+
+
+def test_summary_is_the_share_of_right_trials() -> None:
+    pred = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o3", ON)})
+    good = local_sga(pred, MATCH, BEFORE, AFTER, ["cup"])
+    bad = local_sga(pred, {"o1": "table", "o3": "tray"}, BEFORE, AFTER, ["cup"])  # cup unmapped
+    assert sga_summary([good, bad, good]) == {"sga": 2 / 3, "trials": 3}
+    assert sga_summary([])["sga"] is None
