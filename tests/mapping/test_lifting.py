@@ -1,16 +1,20 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from dovsg.config import MappingConfig
 from dovsg.fixtures import SOLIDS
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.mapping.lifting import (
+    GRID_MAX_RADIUS,
     adaptive_eps,
     denoise_voxels,
+    grid_pairs,
     largest_dbscan_cluster,
     mask_voxels,
     pixel_stride,
+    stencil,
 )
 
 
@@ -75,3 +79,38 @@ def test_mask_voxels_lie_on_the_object(synthetic) -> None:
     assert np.all((vs.colours >= 0) & (vs.colours <= 1))
     empty = mask_voxels(frame, np.zeros_like(inst, bool), 0.01, 0.1, 10.0)
     assert len(empty) == 0
+
+
+def _pair_set(pairs: np.ndarray) -> set[tuple[int, int]]:
+    lo, hi = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+    return set(zip(lo.tolist(), hi.tolist(), strict=True))
+
+
+def test_grid_pairs_equal_the_kd_tree_pairs() -> None:
+    rng = np.random.default_rng(3)
+    ijk = np.unique(rng.integers(0, 25, size=(1500, 3)), axis=0)
+    for eps in (1.0, np.sqrt(2), np.sqrt(3) * (1 + 1e-6), 2.2, 3.5):
+        tree = cKDTree(ijk.astype(float)).query_pairs(eps, output_type="ndarray")
+        grid = grid_pairs(ijk, eps)
+        assert grid is not None
+        assert _pair_set(grid) == _pair_set(tree)
+    assert len(stencil(1.0)) == 3 and len(stencil(np.sqrt(3) * (1 + 1e-6))) == 13
+
+
+def test_grid_pairs_fall_back_when_the_grid_does_not_pay() -> None:
+    ijk = np.array([[0, 0, 0], [1, 0, 0], [5000, 5000, 0]])
+    assert grid_pairs(ijk, 1.0) is None  # a 5000 x 5000 box
+    assert grid_pairs(ijk[:2], GRID_MAX_RADIUS + 0.5) is None
+    # the fallback (a sheet and a far speck: a huge box) still denoises
+    sheet = np.stack(np.meshgrid(np.arange(20), np.arange(20), indexing="ij"), -1).reshape(-1, 2)
+    ijk = np.concatenate([np.concatenate([sheet, np.zeros((400, 1), int)], axis=1), ijk[2:]])
+    vs = VoxelSet.from_points((ijk + 0.5) * 0.01, size=0.01)
+    assert len(denoise_voxels(vs, MappingConfig())) == 400
+
+
+def test_adaptive_eps_sample_is_close_to_the_full_estimate() -> None:
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(0, 1, size=(20000, 3))
+    full = adaptive_eps(pts, 10, 95, sample=0)
+    sampled = adaptive_eps(pts, 10, 95)
+    assert abs(sampled - full) / full < 0.03

@@ -62,28 +62,39 @@ def voxel_extent(voxels: VoxelSet) -> tuple[NDArray[np.float64], NDArray[np.floa
     return lo - half, hi + half
 
 
-def adaptive_eps(points: NDArray[Any], knn: int, percentile: float) -> float:
-    """The ``percentile`` of the distance of each point to its ``knn``-th nearest neighbour."""
+EPS_SAMPLE = 4096
+"""Points whose k-th neighbour distance estimates eps (ours): a percentile needs a sample,
+not every point; the tree still holds all points, so each sampled distance is exact."""
+
+GRID_MAX_CELLS = 8_000_000
+"""Largest padded bounding box (in voxels) indexed densely by :func:`grid_pairs`."""
+
+GRID_MAX_RADIUS = 4
+"""Largest DBSCAN radius (voxels) done on the grid; wider ones fall back to the k-d tree."""
+
+
+def adaptive_eps(
+    points: NDArray[Any], knn: int, percentile: float, sample: int = EPS_SAMPLE
+) -> float:
+    """The ``percentile`` of the distance of each point to its ``knn``-th nearest neighbour.
+
+    Above ``sample`` points the distances of an evenly strided ``sample`` of them are used
+    (deterministic; the neighbours are still searched among all points).
+    """
     pts = np.asarray(points, dtype=np.float64)
     k = min(knn, pts.shape[0] - 1)
     if k < 1:
         return 0.0
-    dist, _ = cKDTree(pts).query(pts, k=k + 1)
+    query = pts
+    if sample > 0 and pts.shape[0] > sample:
+        query = pts[np.linspace(0, pts.shape[0] - 1, sample).astype(np.int64)]
+    dist, _ = cKDTree(pts).query(query, k=k + 1)
     return float(np.percentile(dist[:, k], percentile))
 
 
-def largest_dbscan_cluster(points: NDArray[Any], eps: float, min_samples: int) -> NDArray[np.bool_]:
-    """Membership (N,) bool of the largest DBSCAN cluster (all False when there is none).
-
-    Core points have >= ``min_samples`` points (themselves included) within ``eps``; clusters
-    are connected components of core points; border points join a neighbouring core's cluster.
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    n = pts.shape[0]
+def _largest_from_pairs(n: int, pairs: NDArray[np.int64], min_samples: int) -> NDArray[np.bool_]:
+    """DBSCAN's largest cluster given all unordered neighbour pairs within eps."""
     keep = np.zeros(n, dtype=bool)
-    if n < min_samples or not eps > 0:
-        return keep
-    pairs = cKDTree(pts).query_pairs(eps, output_type="ndarray")
     degree = np.bincount(pairs.reshape(-1), minlength=n) + 1
     core = degree >= min_samples
     if not core.any():
@@ -104,15 +115,84 @@ def largest_dbscan_cluster(points: NDArray[Any], eps: float, min_samples: int) -
     return label == best
 
 
+def largest_dbscan_cluster(points: NDArray[Any], eps: float, min_samples: int) -> NDArray[np.bool_]:
+    """Membership (N,) bool of the largest DBSCAN cluster (all False when there is none).
+
+    Core points have >= ``min_samples`` points (themselves included) within ``eps``; clusters
+    are connected components of core points; border points join a neighbouring core's cluster.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    n = pts.shape[0]
+    if n < min_samples or not eps > 0:
+        return np.zeros(n, dtype=bool)
+    pairs = cKDTree(pts).query_pairs(eps, output_type="ndarray")
+    return _largest_from_pairs(n, pairs.astype(np.int64, copy=False), min_samples)
+
+
+def stencil(radius: float) -> NDArray[np.int64]:
+    """Integer offsets o != 0 with |o| <= ``radius``, one of each +-o pair (o > 0 by sign of
+    its first non-zero coordinate)."""
+    r = int(np.floor(radius))
+    g = np.arange(-r, r + 1, dtype=np.int64)
+    o = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    o = o[(o * o).sum(axis=1) <= radius * radius]
+    first = np.where(o[:, 0] != 0, o[:, 0], np.where(o[:, 1] != 0, o[:, 1], o[:, 2]))
+    return o[first > 0]
+
+
+def grid_pairs(ijk: NDArray[np.int64], radius: float) -> NDArray[np.int64] | None:
+    """All unordered pairs of grid points within ``radius`` (in cells), by a dense index.
+
+    The points' padded bounding box becomes a flat array holding each point's row, so every
+    stencil offset is one gather (no tree, no sort). None when the box is too large or the
+    radius too wide for that to pay (the caller falls back to the k-d tree).
+    """
+    n = ijk.shape[0]
+    if n == 0 or radius > GRID_MAX_RADIUS:
+        return None
+    r = int(np.floor(radius))
+    lo = ijk.min(axis=0) - r
+    dims = ijk.max(axis=0) - lo + 1 + r
+    if float(np.prod(dims.astype(np.float64))) > GRID_MAX_CELLS:
+        return None
+    strides = np.array([dims[1] * dims[2], dims[2], 1], dtype=np.int64)
+    flat = (ijk - lo) @ strides
+    table = np.full(int(np.prod(dims)), -1, dtype=np.int32)
+    table[flat] = np.arange(n, dtype=np.int32)
+    rows, cols = [], []
+    for delta in (stencil(radius) @ strides).tolist():
+        other = table[flat + delta]
+        hit = np.flatnonzero(other >= 0)
+        rows.append(hit)
+        cols.append(other[hit].astype(np.int64))
+    if not rows:
+        return np.zeros((0, 2), dtype=np.int64)
+    return np.stack([np.concatenate(rows), np.concatenate(cols)], axis=1)
+
+
 def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
-    """Keep the largest adaptive-eps DBSCAN cluster of a voxel set (empty if none)."""
-    if len(voxels) < cfg.dbscan_min_samples:
+    """Keep the largest adaptive-eps DBSCAN cluster of a voxel set (empty if none).
+
+    Works in voxel units on the integer grid: the distances between voxel centres are those
+    of their indices, so the eps-neighbours are a fixed stencil of offsets and
+    :func:`grid_pairs` finds them exactly (the k-d tree only where the grid does not fit).
+    """
+    n = len(voxels)
+    if n < cfg.dbscan_min_samples:
         return VoxelSet.empty(voxels.size)
-    centres = voxels.centres()
-    eps = adaptive_eps(centres, cfg.dbscan_knn, cfg.dbscan_eps_percentile)
+    ijk = voxels.indices()
+    eps = adaptive_eps(ijk, cfg.dbscan_knn, cfg.dbscan_eps_percentile)
+    if not eps > 0:
+        return VoxelSet.empty(voxels.size)
     # on a regular grid the k-th neighbour distance can equal eps exactly; a hair more keeps
-    # query_pairs' "<= eps" test from depending on rounding
-    return voxels.select(largest_dbscan_cluster(centres, eps * (1 + 1e-6), cfg.dbscan_min_samples))
+    # the "<= eps" test from depending on rounding
+    eps *= 1 + 1e-6
+    pairs = grid_pairs(ijk, eps)
+    if pairs is None:
+        keep = largest_dbscan_cluster(ijk, eps, cfg.dbscan_min_samples)
+    else:
+        keep = _largest_from_pairs(n, pairs, cfg.dbscan_min_samples)
+    return voxels.select(keep)
 
 
 def depth_edges(depth: NDArray[Any], jump_m: float, margin_px: int) -> NDArray[np.bool_]:
