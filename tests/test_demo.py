@@ -3,28 +3,60 @@ from __future__ import annotations
 import json
 
 from dovsg.config import Config
-from dovsg.demo import DemoOptions, run_demo
+from dovsg.demo import STAGES, DemoOptions, run_demo
+
+
+class Recorder:
+    def __init__(self) -> None:
+        self.events: list[tuple[str, int, int]] = []
+
+    def begin(self, index: int, total: int, text: str) -> None:
+        self.events.append(("begin", index, total))
+
+    def end(self, index: int, total: int, text: str, seconds: float, ok: bool) -> None:
+        self.events.append(("end", index, total))
 
 
 def test_demo_end_to_end_on_a_small_room(tmp_path):
-    opts = DemoOptions(frames=16, width=160, height=120, map_stride=1)
-    path, report = run_demo(Config(), tmp_path / "runs", opts)
-    md = (path / "report.md").read_text()
-    assert md.startswith("# dovsg demo")
+    opts = DemoOptions(frames=24, width=320, height=240, keyframe_stride=2, execute=False)
+    listener = Recorder()
+    path, report = run_demo(Config(), tmp_path / "runs", opts, listener)
+    # progress: every stage began and ended, in order
+    assert listener.events == [
+        (kind, i, len(STAGES)) for i in range(1, len(STAGES) + 1) for kind in ("begin", "end")
+    ]
     doc = json.loads((path / "report.json").read_text())
     assert doc == json.loads(json.dumps(report))
-    assert doc["scan"]["frames"] == 16 and doc["scan"]["format"] == "native"
-    assert doc["scan"]["has_poses"] is True
-    # the map holds objects, the graph is a tree over them, and the store has version 1
-    assert doc["memory"]["version"] == 1
-    assert doc["memory"]["objects"] >= 5
-    assert doc["graph"]["nodes"] == doc["memory"]["objects"] + 1
-    assert sum(doc["graph"]["relations"].values()) == doc["memory"]["objects"]
-    assert 0.0 <= doc["quality"]["precision"] <= 1.0 and doc["quality"]["n_instances"] > 0
+    assert doc["schema"] == "dovsg.run_report"
+    md = (path / "report.md").read_text()
+    assert md.startswith(f"# dovsg run {doc['run_id']}")
+    # the executor was switched off: the task-1 observations updated the memory instead,
+    # the tasks are reported as not run and the report says why
+    assert doc["execution"]["mode"] == "scripted"
+    assert doc["status"] == "partial"
+    assert any(f["stage"] == "tasks" for f in doc["failures"])
+    assert [t["ok"] for t in doc["tasks"]] == [None, None]
+    assert [len(t["subtasks"]) for t in doc["tasks"]] == [4, 4]
+    assert doc["instruction"].startswith("Please move the ")
+    # two changes applied before task 1: the positional move, then the second one
+    levels = [a["level"] for a in doc["changes"]["applied"]]
+    assert levels[0] == "positional" and len(levels) == 2
+    # memory: version 1 from the scan, version 2 from the update
+    versions = [v["version"] for v in doc["memory"]["versions"]]
+    assert versions == [1, 2]
+    assert doc["memory"]["versions"][0]["objects"] == doc["mapping"]["objects"] >= 5
+    score = doc["changes"]["score"]
+    assert len(score["truth"]) == 2
+    assert len(score["detected"]) + len(score["missed"]) == 2
+    assert all(d["version"] == 2 for d in doc["changes"]["detected"])
+    # pictures and the recording exist and are what they claim
+    assert set(doc["pictures"]) == {"top_view", "changes", "graph_before", "graph_after"}
     for name in doc["pictures"].values():
         assert (path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rrd = (path / doc["recording"]).read_bytes()
+    assert rrd[:4] == b"RRF2" and b"world/objects/" in rrd and b"world/robot/stops" in rrd
     run = json.loads((path / "run.json").read_text())
-    assert run["status"] == "ok"
-    assert {"sim_scan", "map", "memory", "score", "pictures"} <= set(run["timings_s"])
-    assert {"cores", "load_avg", "python", "dovsg_version", "git"} <= set(run["machine"])
+    assert run["status"] == "partial"
+    assert set(STAGES) <= set(run["timings_s"])
+    assert {"cores", "load_avg", "python", "dovsg_version", "git"} <= set(doc["machine"])
     assert json.loads((path / "config.json").read_text()) == Config().to_dict()

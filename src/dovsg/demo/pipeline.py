@@ -1,25 +1,37 @@
 """The main job behind ``make demo``: the embedded default, end to end, with no downloads.
 
-Stages (each timed in the run record):
-  1. generate and scan a simulated room (PyBullet, procedural textures, noisy depth, gt sidecar);
-  2. read it back through the dataset readers (``dovsg info``);
-  3. map it with the oracle perception back end (realism noise on by default);
-  4. build the scene graph and store the memory as version 1 of a versioned store;
-  5. score the map against the simulator's ground truth;
-  6. pictures: the simulated scene, a top view of the map, the scene graph.
-Later stages of the method (scene changes, memory updates, tasks) extend this orchestration.
+Stages (each timed in the run record and shown as it runs):
+  1. scan: generate and scan a simulated room (PyBullet, procedural textures, noisy depth);
+  2. memory: map it with the oracle perception back end (realism noise on) and store version 1
+     (objects, scene graph, keyframes, relocalisation index), scored against the ground truth;
+  3. changes: a long-term scenario (a two-task instruction; before task 1 the object of task 2
+     is moved far away and a second object near task 1 is nudged, both observable during
+     task 1);
+  4. tasks: the executor runs the instruction on the simulated robot with memory updates after
+     each step (the robot entry point, :mod:`dovsg.demo.execute`); when it cannot run, the robot's
+     task-1 observations are fed to the memory update directly and the report says why;
+  5. the change detection scored against what the simulator applied;
+  6. pictures (top view with the robot's path and the changes, scene graph before and after),
+     a rerun recording, and ``report.json`` / ``report.md``.
+A stage that fails after the memory exists is recorded in the report (``failures``) and the
+job goes on; only errors before that (or in writing the report) are fatal.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
+
+import numpy as np
 
 from dovsg.config import Config
-from dovsg.fsutil import atomic_write_json, atomic_write_text
-from dovsg.runs import RunRecorder
+from dovsg.errors import DovsgError
+from dovsg.runs import RunRecorder, machine_info
 
 log = logging.getLogger(__name__)
 
@@ -31,130 +43,323 @@ class DemoOptions:
     frames: int = 60
     width: int = 320
     height: int = 240
-    map_stride: int = 2
+    keyframe_stride: int | None = None  # None: scan.keyframe_stride
+    second_change: str = "minor"
+    execute: bool = True  # False: skip the executor, observe task 1's stops directly
+    recording: bool = True
+
+
+class StageListener(Protocol):
+    def begin(self, index: int, total: int, text: str) -> None: ...
+
+    def end(self, index: int, total: int, text: str, seconds: float, ok: bool) -> None: ...
+
+
+class LogListener:
+    """Stage progress as log lines (the CLI shows a rich progress display instead)."""
+
+    def begin(self, index: int, total: int, text: str) -> None:
+        log.info("%d/%d %s", index, total, text)
+
+    def end(self, index: int, total: int, text: str, seconds: float, ok: bool) -> None:
+        log.info("%d/%d %s: %s in %.1f s", index, total, text, "done" if ok else "FAILED", seconds)
+
+
+STAGES = ("scan", "memory", "scenario", "tasks", "changes", "pictures", "recording", "report")
+
+
+@dataclass
+class Stages:
+    rec: RunRecorder
+    listener: StageListener
+    failures: list[dict[str, Any]] = field(default_factory=list)
+    _index: int = 0
+
+    @contextmanager
+    def run(self, name: str, text: str, *, fatal: bool) -> Iterator[None]:
+        """Time the stage; a non-fatal failure is recorded and swallowed."""
+        self._index += 1
+        self.listener.begin(self._index, len(STAGES), text)
+        t0 = time.perf_counter()
+        ok = False
+        try:
+            with self.rec.stage(name):
+                yield
+            ok = True
+        except Exception as exc:
+            if fatal or not isinstance(exc, (DovsgError, RuntimeError, ValueError, OSError)):
+                raise
+            log.warning("%s failed: %s", name, exc)
+            self.failures.append({"stage": name, "message": f"{type(exc).__name__}: {exc}"})
+        finally:
+            self.listener.end(self._index, len(STAGES), text, time.perf_counter() - t0, ok)
 
 
 def run_demo(
-    config: Config, runs_dir: Path, options: DemoOptions | None = None
+    config: Config,
+    runs_dir: Path,
+    options: DemoOptions | None = None,
+    listener: StageListener | None = None,
 ) -> tuple[Path, dict[str, Any]]:
-    from dovsg.eval.mapping_quality import ground_truth_instances, score_map
-    from dovsg.graph.export import tree_lines
+    """Run every stage; returns the run folder and the report document."""
+    from dovsg.change.bootstrap import init_memory
+    from dovsg.demo.execute import Execution, observe_task1
+    from dovsg.demo.scenario import Scenario, make_scenario
     from dovsg.io import open_dataset
-    from dovsg.io.summary import summarize, summary_markdown
-    from dovsg.mapping.run import map_scan
-    from dovsg.memory import load_memory, write_map
+    from dovsg.memory import MemoryStore
+    from dovsg.report import detected_changes, overall_status, task_outcomes, write_report
     from dovsg.sim.scan import scan_room
-    from dovsg.sim.show import show_run
-    from dovsg.viz.graph_plot import plot_graph
-    from dovsg.viz.topview import plot_top_view
 
     opt = options or DemoOptions()
-    rec = RunRecorder("demo", config, runs_dir=runs_dir)
+    cfg = config
+    rec = RunRecorder("demo", cfg, runs_dir=runs_dir)
+    stages = Stages(rec, listener or LogListener())
     sim_dir, mem_dir = rec.path / "sim", rec.path / "memory"
-
-    log.info("1/6 scanning a simulated %s (seed %d, %d frames)", opt.room, opt.seed, opt.frames)
-    with rec.stage("sim_scan"):
-        scan_room(
-            opt.room,
-            opt.seed,
-            sim_dir,
-            config,
-            frames=opt.frames,
-            width=opt.width,
-            height=opt.height,
-        )
-    with rec.stage("info"):
-        reader = open_dataset(sim_dir)
-        summary = summarize(reader)
-
-    log.info("3/6 mapping with oracle perception")
-    indices = list(range(0, len(reader), opt.map_stride))
-    with rec.stage("map"):
-        run = map_scan(reader, config, "oracle", indices)
-    with rec.stage("memory"):
-        version = write_map(
-            mem_dir, run.object_map, config, report=run.summary(), message="demo: initial map"
-        )
-        snap = load_memory(mem_dir, keyframes=False)
-
-    log.info("5/6 scoring against the simulator's ground truth")
-    with rec.stage("score"):
-        gt = reader.gt_instances  # type: ignore[attr-defined]
-        views = ((reader.frame(i), reader.gt_instance_mask(i)) for i in indices)  # type: ignore[attr-defined]
-        truth = ground_truth_instances(views, gt, config)
-        scores = score_map(run.object_map, truth)
-
-    with rec.stage("pictures"):
-        pictures = {
-            "scene": show_run(sim_dir, rec.path / "scene.png", config).name,
-            "map_top_view": plot_top_view(snap.objects, rec.path / "map_top_view.png").name,
-            "scene_graph": plot_graph(snap.graph, rec.path / "scene_graph.png").name,
-        }
-
-    relations: dict[str, int] = {}
-    for e in snap.graph.edges.values():
-        relations[e.relation.value] = relations.get(e.relation.value, 0) + 1
-    report = {
+    doc: dict[str, Any] = {
+        "schema": "dovsg.run_report",
+        "version": 1,
         "run_id": rec.run_id,
         "room": opt.room,
         "seed": opt.seed,
-        "scan": summary,
-        "mapping": run.summary(),
-        "memory": {"path": str(mem_dir), "version": version, "objects": len(snap.objects)},
-        "graph": {"nodes": len(snap.graph.nodes), "relations": relations},
-        "quality": scores.as_dict(),
-        "pictures": pictures,
-        "timings_s": {k: round(v, 3) for k, v in rec.timings.items()},
+        "tasks": [],
+        "changes": {"applied": [], "detected": [], "score": None},
+        "memory": {"path": str(mem_dir), "versions": []},
+        "pictures": {},
+        "recording": None,
     }
-    atomic_write_json(rec.path / "report.json", report)
-    atomic_write_text(
-        rec.path / "report.md", _markdown(report, summary_markdown(summary), tree_lines(snap.graph))
+    try:
+        with stages.run(
+            "scan", f"scanning a simulated {opt.room} ({opt.frames} frames)", fatal=True
+        ):
+            scan_room(
+                opt.room,
+                opt.seed,
+                sim_dir,
+                cfg,
+                frames=opt.frames,
+                width=opt.width,
+                height=opt.height,
+            )
+            reader = open_dataset(sim_dir)
+        with stages.run("memory", "mapping, scene graph, memory version 1", fatal=True):
+            stride = opt.keyframe_stride or cfg.scan.keyframe_stride
+            indices = list(range(0, len(reader), stride))
+            _, mapping = init_memory(reader, mem_dir, cfg, "oracle", indices)
+            doc["mapping"] = {k: v for k, v in mapping.items() if k != "seconds"}
+            doc["quality"] = _map_quality(reader, indices, MemoryStore(mem_dir), cfg)
+    except Exception as exc:
+        rec.finish(status="failed", extra={"error": f"{type(exc).__name__}: {exc}"})
+        raise
+
+    scenario: Scenario | None = None
+    with stages.run("scenario", "scene changes before task 1 (positional + second)", fatal=False):
+        scenario = make_scenario(sim_dir, cfg, opt.seed, rec.path / "change", opt.second_change)
+        doc["instruction"] = scenario.trial["instruction"]
+        doc["changes"]["applied"] = [_applied_row(e) for e in scenario.applied]
+
+    execution = Execution(mode="none", note="no scenario to execute")
+    with stages.run("tasks", "executing the two tasks with memory updates", fatal=False):
+        if scenario is None:
+            raise DovsgError("nothing to execute: the scene changes could not be made")
+        execution = _execute(scenario, mem_dir, rec.path, cfg, opt)
+        if execution.mode == "scripted":
+            execution = observe_task1(scenario, mem_dir, cfg, execution.note)
+        elif execution.error and MemoryStore(mem_dir).latest() == 1:
+            # the executor stopped before any update: still show the change detection
+            seen = observe_task1(scenario, mem_dir, cfg, execution.error)
+            execution.stops_xy = execution.stops_xy or seen.stops_xy
+            execution.note += "; " + seen.note
+    doc["execution"] = execution.summary()
+    if scenario is not None:
+        doc["tasks"] = task_outcomes(
+            scenario.trial["tasks"],
+            scenario.trial["plan"]["subtasks"],
+            execution.episode,
+            execution.verdicts,
+        )
+
+    store = MemoryStore(mem_dir)
+    history = store.history()
+    reports = [h.report if h.version > 1 else None for h in history]
+    doc["memory"]["versions"] = [_version_row(h) for h in history]
+    doc["changes"]["detected"] = detected_changes(reports)
+    with stages.run("changes", "scoring the detected changes against the applied", fatal=False):
+        if scenario is not None and len(history) > 1:
+            doc["changes"]["score"] = _score_changes(
+                reader, indices, scenario, store, [r for r in reports if r], cfg
+            )
+    changed = {d["object"] for d in doc["changes"]["detected"]}
+    with stages.run("pictures", "pictures: top view, changes, scene graphs", fatal=False):
+        doc["pictures"] = _pictures(rec.path, store, scenario, execution, changed, cfg)
+    with stages.run("recording", "rerun recording (.rrd)", fatal=False):
+        if opt.recording:
+            doc["recording"] = _recording(rec.path, store, execution, scenario, reports).name
+    doc["failures"] = list(stages.failures) + execution.failures()
+    doc["status"] = overall_status(doc["tasks"], doc["failures"])
+    doc["summary"] = _summary(doc)
+    with stages.run("report", "writing report.json and report.md", fatal=True):
+        doc["timings_s"] = {k: round(v, 2) for k, v in rec.timings.items()}
+        doc["machine"] = machine_info()
+        write_report(rec.path, doc)
+    rec.finish(status=doc["status"], extra={"report": "report.md"})
+    return rec.path, doc
+
+
+def _execute(scenario: Any, mem_dir: Path, run: Path, cfg: Config, opt: DemoOptions) -> Any:
+    from dovsg.demo.execute import Execution, execute_instruction
+
+    if not opt.execute:
+        return Execution(mode="scripted", note="the executor was switched off (--no-execute)")
+    return execute_instruction(scenario, mem_dir, run / "robot", cfg, opt.seed)
+
+
+def _map_quality(reader: Any, indices: list[int], store: Any, cfg: Config) -> dict[str, Any]:
+    from dovsg.eval.mapping_quality import ground_truth_instances, score_map
+
+    views = ((reader.frame(i), reader.gt_instance_mask(i)) for i in indices)
+    truth = ground_truth_instances(views, reader.gt_instances, cfg)
+    return score_map(store.load(1, keyframes=False).objects, truth).as_dict()
+
+
+def _applied_row(e: dict[str, Any]) -> dict[str, Any]:
+    keep = ("object", "label", "kind", "level", "old_parent", "new_parent", "distance_m")
+    row = {k: e.get(k) for k in keep if k in e}
+    for k in ("old_pose", "new_pose"):
+        if e.get(k) is not None:
+            row[k.replace("pose", "xyz")] = np.round(np.asarray(e[k])[:3, 3], 3).tolist()
+    return row
+
+
+def _version_row(h: Any) -> dict[str, Any]:
+    rep = h.report or {}
+    return {
+        "version": h.version,
+        "created": h.created,
+        "message": h.message,
+        "objects": h.counts.get("objects"),
+        "edges": h.counts.get("edges"),
+        "keyframes": h.counts.get("keyframes"),
+        "changes": len(rep.get("changes", [])) if h.version > 1 else 0,
+    }
+
+
+def _score_changes(
+    reader: Any,
+    indices: list[int],
+    scenario: Any,
+    store: Any,
+    reports: list[dict[str, Any]],
+    cfg: Config,
+) -> dict[str, Any]:
+    """Detected / missed / false as ``dovsg bench changes`` counts them (over all updates)."""
+    from dovsg.eval.change_detection import match_objects, score_update
+    from dovsg.io import open_dataset
+
+    size = cfg.voxel.size_m
+    before = _truth(reader, indices, size)
+    after: dict[str, Any] = {}
+    for obs in sorted(p for p in scenario.observations.iterdir() if p.is_dir()):
+        r = open_dataset(obs)
+        for name, vs in _truth(r, range(len(r)), size).items():
+            after[name] = vs if name not in after else after[name].union(vs)
+    old_match = match_objects(store.load(1, keyframes=False).objects, before)
+    new_match = match_objects(store.load(keyframes=False).objects, after)
+    reported = [c for rep in reports for c in rep.get("changes", [])]
+    return score_update(reported, scenario.applied, old_match, new_match).to_dict()
+
+
+def _truth(reader: Any, indices: Any, size: float) -> dict[str, Any]:
+    """The simulator's instances as voxel sets, from the frames' ground-truth masks."""
+    from dovsg.eval.change_detection import instance_voxels
+
+    names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
+    return instance_voxels(
+        (reader.frame(i) for i in indices),
+        (reader.gt_instance_mask(i) for i in indices),
+        names,
+        size,
     )
-    rec.finish(extra={"report": "report.md"})
-    return rec.path, report
 
 
-def _markdown(report: dict[str, Any], scan_table: str, tree: list[str]) -> str:
-    q = report["quality"]
-    m = report["mapping"]
-    rel = ", ".join(f"{k}: {v}" for k, v in sorted(report["graph"]["relations"].items()))
-    lines = [
-        "# dovsg demo",
-        "",
-        f"A simulated **{report['room']}** (seed {report['seed']}) scanned, mapped with the oracle "
-        "perception back end at default realism, and stored as a versioned memory.",
-        "",
-        "![scene](scene.png)",
-        "",
-        "## Scan",
-        "",
-        scan_table,
-        "## Map",
-        "",
-        f"- {m['frames']} frames, {m['detections']} detections -> **{m['objects']} objects** "
-        f"({m['merges']} merges, {m['removed']} filtered)",
-        f"- against the simulator's ground truth ({q['n_instances']} instances seen in >= 3 "
-        f"frames): precision **{q['precision']:.2f}**, recall **{q['recall']:.2f}**, "
-        f"over-segmentation {q['oversegmentation']:.2f}, label accuracy {q['label_accuracy']:.2f}",
-        f"- memory version {report['memory']['version']} at `{report['memory']['path']}`",
-        "",
-        "![map](map_top_view.png)",
-        "",
-        "## Scene graph",
-        "",
-        f"{report['graph']['nodes'] - 1} objects under the floor; relations: {rel}.",
-        "",
-        "![graph](scene_graph.png)",
-        "",
-        "```",
-        *tree,
-        "```",
-        "",
-        "## Timings",
-        "",
-        "| stage | seconds |",
-        "|---|---|",
-        *[f"| {k} | {v:.2f} |" for k, v in report["timings_s"].items()],
-        "",
-    ]
-    return "\n".join(lines)
+def _pictures(
+    run: Path, store: Any, scenario: Any, execution: Any, changed: set[str], cfg: Config
+) -> dict[str, str]:
+    from dovsg.viz.graph_plot import plot_graph
+    from dovsg.viz.topview import plot_top_view
+
+    first = store.load(1, keyframes=False)
+    last = store.load(keyframes=False)
+    arrows = []
+    if scenario is not None:
+        for e in scenario.applied:
+            if e.get("old_pose") is not None and e.get("new_pose") is not None:
+                a, b = np.asarray(e["old_pose"])[:3, 3], np.asarray(e["new_pose"])[:3, 3]
+                arrows.append((a[:2].tolist(), b[:2].tolist(), f"{e['label']} ({e['level']})"))
+    out = {
+        "top_view": plot_top_view(
+            last.objects,
+            run / "top_view.png",
+            title=f"memory v{last.version}: robot path, observation stops, changes",
+            highlight=changed,
+            path_xy=execution.path_xy,
+            stops_xy=execution.stops_xy,
+            arrows=arrows,
+        ).name,
+        "changes": plot_top_view(
+            first.objects,
+            run / "changes.png",
+            title="memory v1 with the simulator's changes (blue) and the detected (red)",
+            highlight=changed,
+            arrows=arrows,
+        ).name,
+        "graph_before": plot_graph(
+            first.graph, run / "graph_before.png", title="scene graph v1", highlight=changed
+        ).name,
+        "graph_after": plot_graph(
+            last.graph,
+            run / "graph_after.png",
+            title=f"scene graph v{last.version}",
+            highlight=changed,
+        ).name,
+    }
+    return out
+
+
+def _recording(
+    run: Path,
+    store: Any,
+    execution: Any,
+    scenario: Any,
+    reports: list[dict[str, Any] | None],
+) -> Path:
+    from dovsg.viz.recording import VersionView, write_recording
+
+    last = store.load()
+    frames = [k.to_frame(i) for i, k in enumerate(last.keyframes)]
+    views = []
+    for v, rep in zip(store.versions(), reports, strict=True):
+        snap = store.load(v, keyframes=False)
+        hot = {c["object"] for c in (rep or {}).get("changes", [])}
+        views.append(VersionView(v, list(snap.objects), snap.graph, hot))
+    path = None if execution.path_xy is None else _lift(execution.path_xy, 0.05)
+    stops = None if execution.stops_xy is None else _lift(execution.stops_xy, 0.05)
+    return write_recording(
+        run / "recording.rrd", frames, views, path_xyz=path, stops_xyz=stops, application_id="dovsg"
+    )
+
+
+def _lift(xy: Any, z: float) -> np.ndarray:
+    a = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    return np.c_[a, np.full(len(a), z)]
+
+
+def _summary(doc: dict[str, Any]) -> str:
+    tasks = doc.get("tasks", [])
+    done = sum(1 for t in tasks if t["ok"])
+    score = doc["changes"].get("score")
+    det = f"{len(score['detected'])}/{len(score['truth'])}" if score else "not scored"
+    ran = any(t["ok"] is not None for t in tasks)
+    head = f"{done} of {len(tasks)} tasks succeeded" if ran else "the tasks were not executed"
+    return (
+        f"{head}; scene changes detected {det}; memory versions {len(doc['memory']['versions'])}."
+    )

@@ -1,0 +1,149 @@
+"""The demo's long-term scenario: one positional trial plus a second change task 1 will see.
+
+The positional trial comes from :func:`dovsg.sim.trials.generate_trials` (a two-task
+instruction; the object task 2 needs is moved far away before task 1, observable from a stop
+of task 1). On top of that world a second change (``minor`` by default) moves another object
+that stands near the task-1 object or destination and is visible from the stand-off stops of
+task 1. Both changes go into one change folder (formats.md): ``world.json`` (after both),
+``change.json`` (both entries), ``scene_graph.json``, ``obs/`` (one observation per stop) and
+``info.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dovsg.config import Config
+from dovsg.errors import DatasetError
+from dovsg.fsutil import atomic_write_json
+
+NEAR_TASK_M = 1.5  # ours: candidates for the second change stand this close to a task-1 place
+
+
+@dataclass(frozen=True)
+class Scenario:
+    trial: dict[str, Any]  # trial.json of the positional trial (instruction, plan, success)
+    trial_dir: Path
+    change_dir: Path  # the combined change folder
+    applied: list[dict[str, Any]]  # change.json entries, positional first
+
+    @property
+    def world_after(self) -> Path:
+        return self.change_dir / "world.json"
+
+    @property
+    def observations(self) -> Path:
+        return self.change_dir / "obs"
+
+
+def read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise DatasetError(path, f"unreadable ({exc})") from None
+
+
+def make_scenario(
+    run: Path, cfg: Config, seed: int, out: Path, second_level: str = "minor"
+) -> Scenario:
+    """The positional trial of ``run`` (a simulator scan) plus a second change, under ``out``."""
+    from dovsg.sim.trials import generate_trials
+
+    trial_path = generate_trials(run, "positional", 1, seed, cfg)[0]
+    trial = read_json(trial_path)
+    first = read_json(trial_path.parent / "change" / "change.json")
+    second, stops = _second_change(run, trial_path.parent, trial, cfg, seed, out, second_level)
+    entries = first + second
+    atomic_write_json(out / "change.json", entries)
+    atomic_write_json(
+        out / "info.json",
+        {
+            "schema": "dovsg.sim_change",
+            "version": 1,
+            "level": "positional+" + second_level,
+            "seed": seed,
+            "from": "gt/world.json",
+            "trial": str(trial_path.parent.relative_to(run)),
+            "observations": [f"obs/stop-{k}" for k in range(len(stops))],
+            "stops": [np.asarray(s).round(4).tolist() for s in stops],
+        },
+    )
+    return Scenario(trial, trial_path.parent, out, entries)
+
+
+def _second_change(
+    run: Path,
+    trial_dir: Path,
+    trial: dict[str, Any],
+    cfg: Config,
+    seed: int,
+    out: Path,
+    level: str,
+) -> tuple[list[dict[str, Any]], list[np.ndarray]]:
+    from dovsg.sim.changes import (
+        _centre,
+        _free_stops,
+        apply_level,
+        fill_parents,
+        make_context,
+        visible_from_stops,
+        write_observations,
+    )
+    from dovsg.sim.gt_graph import ground_truth_graph
+    from dovsg.sim.scan import load_world
+    from dovsg.sim.spec import SimError
+    from dovsg.sim.world import SimWorld
+
+    src = trial_dir / "change" / "world.json"
+    task1, task2 = trial["tasks"]
+    busy = {task1["object"], task1["destination"], task2["object"], task2["destination"]}
+    trial_stop = np.asarray(trial["observable_from"]["base_pose"], dtype=np.float64)
+    for attempt in range(cfg.sim.trial_attempts):
+        with SimWorld(load_world(src)) as world:
+            ctx = make_context(world, run, cfg, np.random.default_rng([seed, 97, attempt]))
+            by_gt = {i.gt_id: i for i in world.instances}
+            places = [
+                _centre(world, by_gt[task1["object"]]),
+                _centre(world, by_gt[task1["destination"]]),
+            ]
+            task1_stops = [s for p in places for s in _free_stops(ctx, p)[:3]]
+
+            def near_task1(inst: Any, places: list[np.ndarray] = places) -> bool:
+                c = _centre(world, inst)
+                return (
+                    inst.gt_id not in busy
+                    and min(float(np.hypot(*(c[:2] - p[:2]))) for p in places) <= NEAR_TASK_M
+                )
+
+            ctx.nameable = near_task1
+            before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
+            try:
+                entries = apply_level(ctx, level)
+            except SimError:
+                continue
+            moved = [world.instance_by_key(e["key"]) for e in entries]
+            seen = [visible_from_stops(ctx, inst, task1_stops) for inst in moved]
+            if any(n < ctx.min_pixels or stop is None for n, stop in seen):
+                continue
+            after = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
+            fill_parents(entries, before, after)
+            stops = [trial_stop] + [stop for _, stop in seen if stop is not None]
+            ctx.stops = stops
+            write_observations(ctx, out / "obs", seed)
+            atomic_write_json(out / "scene_graph.json", after)
+            atomic_write_json(out / "world.json", world.spec.to_dict())
+            for e in entries:
+                e["observable_from"] = {"pixels": int(max(n for n, _ in seen))}
+            return entries, stops
+    raise SimError(
+        f"{run}: no {level} change near task 1 was visible from its stops "
+        f"in {cfg.sim.trial_attempts} draws"
+    )
+
+
+__all__ = ["Scenario", "make_scenario", "read_json"]
