@@ -118,6 +118,32 @@ class PerceptionConfig:
     nms_iou: float = param(0.5, "release", "class-agnostic NMS IoU")
     min_mask_pixels: int = param(25, "release")
     max_mask_fraction: float = param(0.3, "release", "drop masks larger than this image share")
+    large_classes: list[str] = param(
+        [
+            "bed",
+            "sofa",
+            "table",
+            "desk",
+            "coffee table",
+            "side table",
+            "nightstand",
+            "wardrobe",
+            "cabinet",
+            "dresser",
+            "tv stand",
+            "counter",
+            "shelf",
+            "bookshelf",
+            "fridge",
+        ],
+        "ours: issue 6 bench",
+        "furniture (and its synonyms): a close view legitimately fills the image",
+    )
+    max_mask_fraction_large: float = param(
+        1.0,
+        "ours: issue 6 bench",
+        "image-share limit for large_classes (bedroom: the 0.3 limit dropped close bed views)",
+    )
     min_score: float = param(0.25, "release")
     contained_inner: float = param(0.8, "release", "intersection/area_j for box j inside box i")
     contained_outer: float = param(0.7, "release", "intersection/area_i upper bound")
@@ -373,6 +399,15 @@ class ChangeConfig:
         "object seen from another side (a fridge), folded into it, never 'moved'",
     )
     resight_box_margin_m: float = param(0.05, "ours", "margin of that box")
+    reid_unseen_max_extent_m: float = param(
+        0.6,
+        "ours: bench changes",
+        "only objects up to this size may have moved out of view (a fridge seen from its side "
+        "was re-identified as moved 0.7 m); furniture does not wander",
+    )
+    local_margin_m: float = param(
+        0.2, "ours", "objects this close to the box of the stop's points take part in fusion"
+    )
     lift_depth_max_m: float = param(
         3.5,
         "ours: bench changes",
@@ -424,6 +459,9 @@ class NavigationConfig:
     max_goal_distance_m: float = param(
         0.55, "ours", "no goal cell this close to the target: unreachable (arrival test: 0.6 m)"
     )
+    back_tolerance_m: float = param(
+        0.3, "ours", "Go to back: a free cell this close to the start pose will do"
+    )
     linear_pid: list[float] = param([0.8, 0.1, 0.05], "release")
     angular_pid: list[float] = param([0.85, 0.05, 0.05], "release")
     max_linear_mps: float = param(0.3, "release")
@@ -457,11 +495,24 @@ class ManipulationConfig:
     fingertip_below_tcp_m: float = param(
         0.055, "ours", "sim xArm finger links reach 3.5 (open) - 4.7 (closed) cm below the TCP"
     )
+    finger_clearance_m: float = param(
+        0.006, "ours", "each open finger keeps this from the object's points on the way down"
+    )
+    finger_pad_half_m: float = param(
+        0.012, "ours", "half the finger pad's width (across the finger travel)"
+    )
 
 
 @dataclass
 class ExecutorConfig:
     max_attempts: int = param(2, "ours", "tries per subtask, re-grounding between them")
+    live_match_radius_m: float = param(
+        0.3, "ours", "live grasp: a matching mask this close to the memory's object is it"
+    )
+    live_mask_erode_px: int = param(2, "ours", "live grasp: mask edges (mixed depth) dropped")
+    live_cluster_eps_m: float = param(
+        0.015, "ours", "live grasp: points of the object are connected at this spacing"
+    )
 
 
 @dataclass

@@ -15,6 +15,7 @@ from dovsg.planning.plan import GO_TO, PICK_UP, PLACE, Subtask
 from dovsg.robot.base_motion import pose_to_matrix
 from dovsg.robot.dummy import DummyRobot, Rect
 from dovsg.robot.executor import Executor, Memory, MemoryUpdate
+from dovsg.robot.memory_link import PICKED, PLACED, SkillEvent
 from dovsg.robot.protocol import Observation
 
 
@@ -60,12 +61,17 @@ def _robot() -> DummyRobot:
 def test_go_to_pick_up_go_to_place_on_the_dummy_robot(tmp_path: Path) -> None:
     robot = _robot()
     calls: list[str] = []
+    events: list[SkillEvent] = []
 
-    def update(memory: Memory, obs: Observation) -> MemoryUpdate:
-        calls.append(obs.observation_id)
-        return MemoryUpdate(memory, robot.base_pose())  # a perfect relocalisation
+    class Updater:
+        def skill_event(self, event: SkillEvent) -> None:
+            events.append(event)
 
-    ex = Executor(robot, _memory(), WordEncoder(), Config(), update=update, work_dir=tmp_path)
+        def __call__(self, memory: Memory, obs: Observation) -> MemoryUpdate:
+            calls.append(obs.observation_id)
+            return MemoryUpdate(memory, robot.base_pose())  # a perfect relocalisation
+
+    ex = Executor(robot, _memory(), WordEncoder(), Config(), update=Updater(), work_dir=tmp_path)
     plan = [
         Subtask(GO_TO, "apple"),
         Subtask(PICK_UP, "apple"),
@@ -76,6 +82,11 @@ def test_go_to_pick_up_go_to_place_on_the_dummy_robot(tmp_path: Path) -> None:
     doc = json.loads(json.dumps(ex.episode(), default=str))
     assert [e.ok for e in log] == [True, True, True, True], doc
     assert doc["ok"] and doc["observations"] == 4 and len(calls) == 4
+    # the updater is told what was picked and where the gripper took it
+    assert [e.kind for e in events] == ["arrived", PICKED, "arrived", PLACED]
+    assert events[1].object_id == "apple" and events[3].object_id == "apple"
+    moved = events[3].transform
+    assert moved is not None and moved.shape == (4, 4)
     assert log[1].attempts[-1].detail["grasp"] == "top"
     assert not robot.is_holding()
     # the apple was released over the basket: within its footprint, above its rim

@@ -53,6 +53,7 @@ from dovsg.cli import (  # noqa: E402,F401
     plan_cmd,
     reloc_cmd,
     robot_cmd,
+    run_cmd,
     sim_cmd,
     update_cmd,
 )

@@ -1,6 +1,7 @@
 """Manipulation: heuristic grasps, their ranking, a slot for learned grasp generators, and
 the place pose."""
 
+from dovsg.manipulation.finger_check import feasible_grasps, fit_fingers
 from dovsg.manipulation.grasp import (
     GraspCandidate,
     GraspError,
@@ -15,6 +16,8 @@ __all__ = [
     "GraspCandidate",
     "GraspError",
     "GraspGenerator",
+    "feasible_grasps",
+    "fit_fingers",
     "grasp_cost",
     "heuristic_grasps",
     "place_pose",

@@ -18,14 +18,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dovsg.config import Config
-from dovsg.graph.scene_graph import SceneGraph
-from dovsg.manipulation import GraspError, heuristic_grasps, place_pose, rank_grasps
-from dovsg.mapping.objects import MapObject
+from dovsg.manipulation import GraspError, feasible_grasps, place_pose, rank_grasps
 from dovsg.navigation import (
     BandRadius,
     NavigationError,
@@ -38,27 +36,32 @@ from dovsg.navigation import (
 )
 from dovsg.perception.base import TextEncoder
 from dovsg.planning.grounding import Grounded, NotFound, ground
-from dovsg.planning.plan import GO_TO, PICK_UP, PLACE, Subtask
+from dovsg.planning.plan import BACK, GO_TO, PICK_UP, PLACE, Subtask
 from dovsg.robot.base_motion import matrix_to_pose
-from dovsg.robot.protocol import Observation, Robot
+from dovsg.robot.memory_link import (
+    ARRIVED,
+    FAILED,
+    PICKED,
+    PLACED,
+    EventAware,
+    Memory,
+    MemoryUpdate,
+    MemoryUpdater,
+    SkillEvent,
+)
+from dovsg.robot.protocol import Robot
 from dovsg.types import Pose
 
+if TYPE_CHECKING:
+    from dovsg.robot.live_perception import LivePerception
 
-@dataclass
-class Memory:
-    objects: list[MapObject]
-    graph: SceneGraph
-
-
-@dataclass(frozen=True)
-class MemoryUpdate:
-    memory: Memory
-    base_to_world: Pose | None = None  # the relocalised base pose, None: keep the odometry
+__all__ = ["Attempt", "Executor", "Memory", "MemoryUpdate", "MemoryUpdater", "SubtaskLog"]
 
 
-MemoryUpdater = Callable[[Memory, Observation], MemoryUpdate]
-"""The change/update pipeline as the executor sees it: memory + observation -> new memory
-and the relocalised base pose."""
+Monitor = Callable[[str, Subtask, Grounded], None]
+"""Called at moments a benchmark judges on the simulator's truth: ``("lifted", sub, target)``
+right after a successful lift (before the arm goes home), ``("arrived", ...)`` after a Go to,
+``("released", ...)`` after a Place opened the gripper."""
 
 
 @dataclass
@@ -98,6 +101,8 @@ class Executor:
         profile: list[BandRadius] | None = None,
         update: MemoryUpdater | None = None,
         work_dir: Path | None = None,
+        live: LivePerception | None = None,
+        monitor: Monitor | None = None,
     ) -> None:
         self.robot, self.memory, self.encoder = robot, memory, encoder
         self.cfg = cfg or Config()
@@ -106,22 +111,30 @@ class Executor:
         # first much wider than the base are for driving, all of them for turning in place
         self.profile = profile
         self.update, self.work_dir = update, work_dir
+        self.live, self.monitor = live, monitor
         self.observations = 0
         self.log: list[SubtaskLog] = []
+        self.start_pose = matrix_to_pose(robot.base_pose())  # "Go to back" returns here
+        self.held_id: str | None = None  # memory id of the object in the gripper
+        self._grasp_world: Pose | None = None  # gripper (TCP) in the world at the grasp
+        self._moved: Pose | None = None  # the held object's motion from grasp to release
+        self._sub: Subtask | None = None  # the subtask running (for the monitor)
 
     # ---- memory --------------------------------------------------------------------------
-    def observe(self) -> None:
+    def observe(self, event: SkillEvent) -> dict[str, Any] | None:
         """Capture, update the memory, take the relocalised pose (no updater: nothing)."""
         if self.update is None or self.work_dir is None:
-            return
+            return None
         self.observations += 1
-        obs = self.robot.capture_observations(
-            self.work_dir / f"obs_{self.observations:03d}", f"obs_{self.observations:03d}"
-        )
+        name = f"obs_{self.observations:03d}"
+        obs = self.robot.capture_observations(self.work_dir / name, name)
+        if isinstance(self.update, EventAware):
+            self.update.skill_event(event)
         out = self.update(self.memory, obs)
         self.memory = out.memory
         if out.base_to_world is not None:
             self.robot.set_base_pose_estimate(out.base_to_world)
+        return {"observation": name, "relocalised": out.base_to_world is not None, **out.info}
 
     def _ground(self, phrase: str, exclude: frozenset[str]) -> Grounded | NotFound:
         return ground(
@@ -138,57 +151,77 @@ class Executor:
         inv = np.linalg.inv(self.robot.base_pose())
         return np.asarray(points @ inv[:3, :3].T + inv[:3, 3], dtype=np.float64)
 
+    def _tell(self, moment: str, target: Grounded) -> None:
+        if self.monitor is not None and self._sub is not None:
+            self.monitor(moment, self._sub, target)
+
     # ---- skills --------------------------------------------------------------------------
-    def go_to(self, target: Grounded) -> Attempt:
+    def _masks(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if not self.profile:
+            return None, None
         nav = self.cfg.navigation
         voxels = [o.voxels for o in self.memory.objects]
-        grid = build_grid(voxels, nav)
-        free = turn_free = None
-        if self.profile:
-            drive_bands, _ = split_profile(self.profile, self.robot.description.base_radius_m)
-            _, free = layered_traversable(voxels, drive_bands, nav)
-            _, turn_free = layered_traversable(voxels, self.profile, nav)
+        drive_bands, _ = split_profile(self.profile, self.robot.description.base_radius_m)
+        _, free = layered_traversable(voxels, drive_bands, nav)
+        _, turn_free = layered_traversable(voxels, self.profile, nav)
+        return free, turn_free
+
+    def go_to(self, target: Grounded) -> Attempt:
+        nav = self.cfg.navigation
+        grid = build_grid([o.voxels for o in self.memory.objects], nav)
+        free, turn_free = self._masks()
         x, y, _ = matrix_to_pose(self.robot.base_pose())
+        back = target.id == BACK
         try:
             plan = plan_path(
                 grid,
                 self.radius_m,
                 (x, y),
                 target.points,
-                nav.standoff_m,
-                max_distance_m=nav.max_goal_distance_m,
+                0.0 if back else nav.standoff_m,
+                max_distance_m=nav.back_tolerance_m if back else nav.max_goal_distance_m,
                 free=free,
                 turn_free=turn_free,
             )
         except NavigationError as exc:
             return Attempt(False, f"no path: {exc}", target.id)
-        follower = PathFollower(plan.waypoints, plan.goal.yaw, nav)
+        goal_yaw = self.start_pose[2] if back else plan.goal.yaw
+        follower = PathFollower(plan.waypoints, goal_yaw, nav)
 
         def send(v: float, w: float, dt: float) -> tuple[bool, str]:
             res = self.robot.move_base_velocity(v, w, dt)
             return res.ok, res.reason
 
         res = drive(follower, lambda: matrix_to_pose(self.robot.base_pose()), send)
-        detail = {"goal": [plan.goal.x, plan.goal.y, plan.goal.yaw], "ticks": res.steps}
+        detail = {
+            "goal": [plan.goal.x, plan.goal.y, goal_yaw],
+            "ticks": res.steps,
+            "path_m": round(plan.length_m, 3),
+            "collided": res.collided,
+        }
         return Attempt(res.reached, res.message, target.id, detail)
+
+    def _grasp_points(self, target: Grounded) -> tuple[np.ndarray, dict[str, Any]]:
+        """The target's points in the base frame: live perception when configured (falling
+        back to the memory's when it sees nothing), else the memory's."""
+        if self.live is not None:
+            pts, info = self.live.target_points(target)
+            if pts is not None:
+                return pts, {"points_from": "live", "live": info}
+            return self._to_base(target.points), {"points_from": "memory", "live": info}
+        return self._to_base(target.points), {"points_from": "memory"}
 
     def pick_up(self, target: Grounded) -> Attempt:
         mc = self.cfg.manipulation
         if self.robot.is_holding():
             return Attempt(False, "the gripper is not empty", target.id)
-        try:
-            cands = rank_grasps(
-                heuristic_grasps(self._to_base(target.points), mc), self.robot.tcp_pose(), mc
-            )
-        except GraspError as exc:
-            return Attempt(False, str(exc), target.id)
+        points, detail = self._grasp_points(target)
         opening = self.robot.description.gripper_width_m
-        reasons = [
-            f"{c.kind}: {c.width_m:.3f} m wider than the gripper"
-            for c in cands
-            if c.width_m >= opening
-        ]
-        cands = [c for c in cands if c.width_m < opening]
+        try:
+            cands = rank_grasps(feasible_grasps(points, opening, mc), self.robot.tcp_pose(), mc)
+        except GraspError as exc:
+            return Attempt(False, str(exc), target.id, detail)
+        reasons: list[str] = []
         home = self.robot.arm_joints()
         for cand in cands:
             grasp = cand.tcp_to_base
@@ -206,14 +239,19 @@ class Executor:
                     break
             else:
                 self.robot.close_gripper()
+                grasp_world = self.robot.base_pose() @ self.robot.tcp_pose()
                 self.robot.move_arm_line(lift)
                 if self.robot.is_holding():
+                    self._tell("lifted", target)
                     self.robot.move_arm_joints(home)
-                    return Attempt(True, "", target.id, {"grasp": cand.kind})
+                    self.held_id, self._grasp_world = target.id, grasp_world
+                    return Attempt(
+                        True, "", target.id, {**detail, "grasp": cand.kind, "width_m": cand.width_m}
+                    )
                 reasons.append(f"{cand.kind}: nothing held after closing")
                 self.robot.open_gripper()
             self.robot.move_arm_joints(home)
-        return Attempt(False, "; ".join(reasons), target.id)
+        return Attempt(False, "; ".join(reasons), target.id, detail)
 
     def place(self, target: Grounded) -> Attempt:
         mc = self.cfg.manipulation
@@ -229,32 +267,61 @@ class Executor:
         res = self.robot.move_arm_pose(drop)
         if not res.ok:
             return Attempt(False, f"drop pose: {res.reason}", target.id)
+        release_world = self.robot.base_pose() @ self.robot.tcp_pose()
         self.robot.open_gripper()
+        self._tell("released", target)
         self.robot.move_arm_joints(home)
         ok = not self.robot.is_holding()
-        return Attempt(ok, "" if ok else "still holding after opening", target.id)
+        detail: dict[str, Any] = {}
+        if ok and self._grasp_world is not None:
+            # the object moved as the gripper did between the grasp and the release
+            self._moved = release_world @ np.linalg.inv(self._grasp_world)
+            detail["moved_m"] = round(float(np.linalg.norm(self._moved[:3, 3])), 3)
+        return Attempt(ok, "" if ok else "still holding after opening", target.id, detail)
 
     # ---- the loop ------------------------------------------------------------------------
+    def _back_target(self) -> Grounded:
+        x, y, _ = self.start_pose
+        pt = np.array([[x, y, 0.0]])
+        return Grounded(BACK, BACK, BACK, 1.0, pt, pt[0])
+
+    def _event(self, sub: Subtask, attempt: Attempt) -> SkillEvent:
+        if not attempt.ok:
+            return SkillEvent(FAILED)
+        if sub.action == PICK_UP:
+            return SkillEvent(PICKED, self.held_id)
+        if sub.action == PLACE:
+            held, self.held_id, self._grasp_world = self.held_id, None, None
+            moved, self._moved = self._moved, None
+            return SkillEvent(PLACED, held, moved)
+        return SkillEvent(ARRIVED)
+
     def run_subtask(self, sub: Subtask) -> SubtaskLog:
         entry = SubtaskLog(sub)
+        self._sub = sub
         phrase = sub.object2 if sub.action == PLACE and sub.object2 else sub.object1
-        skill: dict[str, Callable[[Grounded], Attempt]] = {
-            GO_TO: self.go_to,
-            PICK_UP: self.pick_up,
-            PLACE: self.place,
-        }
-        if sub.action not in skill:
+        if sub.action not in (GO_TO, PICK_UP, PLACE):
             entry.attempts.append(Attempt(False, f"unknown action {sub.action!r}"))
             return entry
         failed: set[str] = set()
         for _ in range(max(1, self.cfg.executor.max_attempts)):
-            target = self._ground(phrase, frozenset(failed))
+            back = sub.action == GO_TO and phrase.strip().lower() == BACK
+            target = self._back_target() if back else self._ground(phrase, frozenset(failed))
             if isinstance(target, NotFound):
                 entry.attempts.append(Attempt(False, f"not found: {target.reason}"))
                 break
-            attempt = skill[sub.action](target)
+            if sub.action == GO_TO:
+                attempt = self.go_to(target)
+                if attempt.ok and not back:
+                    self._tell("arrived", target)
+            elif sub.action == PICK_UP:
+                attempt = self.pick_up(target)
+            else:
+                attempt = self.place(target)
             entry.attempts.append(attempt)
-            self.observe()
+            upd = self.observe(self._event(sub, attempt))
+            if upd is not None:
+                attempt.detail["memory_update"] = upd
             if attempt.ok:
                 break
             if sub.action == GO_TO and "no path" in attempt.reason:
@@ -275,4 +342,5 @@ class Executor:
             "ok": bool(self.log) and all(e.ok for e in self.log),
             "subtasks": [e.to_dict() for e in self.log],
             "observations": self.observations,
+            "memory_version": self.memory.version,
         }

@@ -1,0 +1,146 @@
+"""The executor's :class:`~dovsg.robot.memory_link.MemoryUpdater` over the real memory update
+(:mod:`dovsg.change.update`), on a versioned memory store.
+
+Per observation: a Pick up first moves the grasped object out of the map into the store's held
+extra (:func:`dovsg.change.held.pick_up`), a Place puts it back moved by the gripper's motion
+(:func:`dovsg.change.held.place`); then :func:`dovsg.change.update.update_memory` relocalises
+the observation against the stored keyframes (the odometry is only the relocaliser's
+candidate prior, never trusted), removes obsolete voxels, runs perception on the new views,
+fuses, re-identifies and updates the local scene graph, committing a new version. The
+relocalised base pose goes back to the executor, which corrects the robot's estimate with it.
+
+A refused update (relocalisation failed) leaves the memory at its version and returns no pose
+(the odometry stands); the refusal is in ``info``. :class:`RelocaliseOnly` is the variant that
+only relocalises (memory never changes), for ablations.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dovsg.config import Config
+from dovsg.robot.memory_link import ARRIVED, PICKED, PLACED, Memory, MemoryUpdate, SkillEvent
+from dovsg.robot.protocol import Observation
+
+log = logging.getLogger(__name__)
+
+
+def load_store_memory(store: str | Path) -> Memory:
+    """The newest version of a memory store as the executor's :class:`Memory`."""
+    from dovsg.errors import DovsgError
+    from dovsg.memory import MemoryStore
+
+    snap = MemoryStore(store).load(keyframes=False)
+    if snap.version is None:
+        raise DovsgError(f"{store}: the memory holds no version")
+    return Memory(list(snap.objects), snap.graph, snap.version)
+
+
+def _base_pose(report: dict[str, Any]) -> np.ndarray | None:
+    obs = report.get("relocalisation", {}).get("observations") or []
+    pose = obs[0].get("base_pose") if obs else None
+    return None if pose is None else np.asarray(pose, dtype=np.float64)
+
+
+class PipelineUpdater:
+    """``updater(memory, observation) -> MemoryUpdate`` over ``store`` (and
+    ``skill_event(event)`` before it: :class:`~dovsg.robot.memory_link.EventAware`).
+
+    ``perception`` names the back end run on the new views (``oracle`` in the simulator: the
+    observation folders carry ground-truth masks). The keyframe database is loaded once.
+    """
+
+    def __init__(self, store: str | Path, cfg: Config, perception: str = "oracle") -> None:
+        from dovsg.change.update import relocaliser_for
+        from dovsg.memory import MemoryStore
+
+        self.store = Path(store)
+        self.cfg = cfg
+        self.perception = perception
+        self.relocaliser = relocaliser_for(MemoryStore(self.store).load(), cfg)
+        self.history: list[dict[str, Any]] = []
+        self.pending: SkillEvent | None = None
+
+    def skill_event(self, event: SkillEvent) -> None:
+        """What the robot did before the next observation (applied by the next call)."""
+        self.pending = event
+
+    def _held_event(self, event: SkillEvent) -> dict[str, Any]:
+        from dovsg.change.held import pick_up, place
+
+        if event.object_id is None:
+            return {}
+        if event.kind == PICKED:
+            v = pick_up(self.store, event.object_id, self.cfg)
+            return {"held_version": v, "held": f"picked up {event.object_id}"}
+        if event.kind == PLACED:
+            t = np.eye(4) if event.transform is None else np.asarray(event.transform)
+            v = place(self.store, event.object_id, t, self.cfg)
+            return {"held_version": v, "held": f"placed {event.object_id}"}
+        return {}
+
+    def __call__(self, memory: Memory, observation: Observation) -> MemoryUpdate:
+        from dovsg.change.held import HeldObjectError
+        from dovsg.change.update import UpdateRefused, update_memory
+
+        t0 = time.perf_counter()
+        event, self.pending = self.pending or SkillEvent(ARRIVED), None
+        info: dict[str, Any] = {"event": event.kind, "observation": observation.folder.name}
+        try:
+            info.update(self._held_event(event))
+        except HeldObjectError as exc:  # e.g. the object was already put back by an update
+            info["held_error"] = str(exc)
+        try:
+            upd = update_memory(
+                self.store, observation.folder, self.cfg, self.perception, self.relocaliser
+            )
+        except UpdateRefused as exc:
+            info.update({"applied": False, "refused": str(exc)})
+            info["seconds"] = round(time.perf_counter() - t0, 3)
+            self.history.append(info)
+            log.warning("%s", exc)
+            fresh = load_store_memory(self.store) if "held_version" in info else memory
+            return MemoryUpdate(fresh, None, info)
+        pose = _base_pose(upd.report)
+        info.update(
+            {
+                "applied": True,
+                "version": upd.version_to,
+                "changes": [
+                    {"object": c["object"], "label": c["label"], "kind": c["kind"]}
+                    for c in upd.report.get("changes", [])
+                ],
+                "found": len(upd.report.get("found", [])),
+                "reloc": {
+                    k: upd.report["relocalisation"].get(k) for k in ("ok", "fitness", "rmse")
+                },
+                "seconds": round(time.perf_counter() - t0, 3),
+            }
+        )
+        self.history.append(info)
+        new = Memory(list(upd.update.objects), upd.graph, upd.version_to)
+        return MemoryUpdate(new, pose, info)
+
+
+class RelocaliseOnly:
+    """Relocalise every observation against ``store``; the memory never changes."""
+
+    def __init__(self, store: str | Path, cfg: Config) -> None:
+        from dovsg.change.update import relocaliser_for
+        from dovsg.memory import MemoryStore
+
+        self.relocaliser = relocaliser_for(MemoryStore(store).load(), cfg)
+
+    def __call__(self, memory: Memory, observation: Observation) -> MemoryUpdate:
+        views = [f.with_pose(None) for f in observation.frames]
+        res = self.relocaliser.relocalise(views)
+        info = {"observation": observation.folder.name, "reloc_ok": res.ok}
+        return MemoryUpdate(memory, res.base_pose if res.ok else None, info)
+
+
+__all__ = ["PipelineUpdater", "RelocaliseOnly", "load_store_memory"]
