@@ -127,7 +127,14 @@ def detect_changes(
                     {"voxels_removed": int(voxels_removed.get(oid, len(a.voxels)))},
                 )
             )
-        elif a is not None and b is not None and len(a.voxels) and len(b.voxels):
+        elif (
+            a is not None
+            and b is not None
+            and len(a.voxels)
+            and len(b.voxels)
+            and (a.voxels is not b.voxels)
+            and not np.array_equal(a.voxels.keys, b.voxels.keys)
+        ):
             shift = float(np.linalg.norm(b.centroid() - a.centroid()))
             removed = int(voxels_removed.get(oid, 0))
             added = _far_added(a, b)

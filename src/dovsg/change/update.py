@@ -110,8 +110,11 @@ def update_objects(
         cfg,
         scan=replace(cfg.scan, depth_max_m=max(cfg.scan.depth_max_m, cfg.change.lift_depth_max_m)),
     )
-    mapper = Mapper(lift_cfg, object_map=copy_objects(removal.objects), expected_frames=len(views))
-    before = set(mapper.map.ids())
+    # only objects within reach of the views can take a detection or merge with a new object:
+    # the mapper works on those, so fusion costs what the stop saw, not the map size (ours)
+    local, far = split_local(removal.objects, views, lift_cfg)
+    mapper = Mapper(lift_cfg, object_map=local, expected_frames=len(views))
+    before = set(mapper.map.ids()) | set(far.ids())
     t_perc = 0.0
     for view, det_fn in zip(views, per_view, strict=True):
         tp = time.perf_counter()
@@ -119,6 +122,8 @@ def update_objects(
         t_perc += time.perf_counter() - tp
         mapper.integrate(view, dets)
     new_map, _ = mapper.finalize(cfg.change.min_detections_new)
+    for obj in far:
+        new_map.add(obj)
     t2 = time.perf_counter()
     created = [oid for oid in new_map.ids() if oid not in before]
     created = [c for c in created if not absorb_duplicate(new_map, c, before, cfg)]
@@ -132,7 +137,10 @@ def update_objects(
     unseen = [
         o
         for o in objects
-        if o.id in new_map and new_map[o.id].n_detections == o.n_detections and not o.is_part
+        if o.id in new_map
+        and new_map[o.id].n_detections == o.n_detections
+        and not o.is_part
+        and _extent(o) <= cfg.change.reid_unseen_max_extent_m
     ]
     label_count = Counter(o.label for o in objects)
     for group, cosine in (
@@ -150,16 +158,23 @@ def update_objects(
     for h in held:
         if h.id not in old_with_held:
             old_with_held.add(h)
-    th = RemovalThresholds.of(cfg)
     found_only = set()
-    for cid in created:
-        if cid in renames or not keyframes:
-            continue
-        vox = new_map[cid].voxels
-        share = seen_empty_before(vox.centres(), vox.colours, keyframes, th).mean()
-        new_map[cid].meta["seen_empty_before"] = round(float(share), 3)
-        if share < cfg.change.appeared_seen_empty_fraction:
-            found_only.add(cid)
+    fresh = [c for c in created if c not in renames]
+    if keyframes and fresh:  # one backwards pass over the stored views for all new objects
+        th = RemovalThresholds.of(cfg)
+        vox = [new_map[c].voxels for c in fresh]
+        seen = seen_empty_before(
+            np.concatenate([v.centres() for v in vox]),
+            np.concatenate([v.colours for v in vox]),
+            keyframes,
+            th,
+        )
+        starts = np.cumsum([0] + [len(v) for v in vox])
+        for k, cid in enumerate(fresh):
+            share = float(seen[starts[k] : starts[k + 1]].mean())
+            new_map[cid].meta["seen_empty_before"] = round(share, 3)
+            if share < cfg.change.appeared_seen_empty_fraction:
+                found_only.add(cid)
     changes = detect_changes(
         old_with_held,
         new_map,
@@ -184,6 +199,41 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def _extent(obj: MapObject) -> float:
+    lo, hi = obj.voxels.bounds()
+    return float(np.max(hi - lo)) if len(obj.voxels) else 0.0
+
+
+def split_local(
+    objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config
+) -> tuple[ObjectMap, ObjectMap]:
+    """(copies of the objects whose box meets the box of the views' points, the others).
+
+    The views' points are their valid depth up to ``scan.depth_max_m``, padded by
+    ``change.local_margin_m``: a detection lifted from them can only associate with or
+    merge into an object overlapping that box. Both maps continue ``objects``' id counter.
+    """
+    from dovsg.geometry.camera import backproject
+
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for v in views:
+        depth = np.where((v.depth > 0) & (v.depth <= cfg.scan.depth_max_m), v.depth, 0)
+        pts, _ = backproject(depth, v.intrinsics, pose=v.pose)
+        if len(pts):
+            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
+    lo, hi = lo - cfg.change.local_margin_m, hi + cfg.change.local_margin_m
+    local = ObjectMap(next_index=objects.next_index)
+    far = ObjectMap(next_index=objects.next_index)
+    for o in objects:
+        if len(o.voxels):
+            olo, ohi = o.voxels.bounds()
+            if np.all(olo <= hi) and np.all(ohi >= lo):
+                local.add(replace(o, label_votes=dict(o.label_votes), meta=dict(o.meta)))
+                continue
+        far.add(o)
+    return local, far
 
 
 def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:

@@ -167,8 +167,16 @@ def bench_relations(
     mapped_rooms: int = typer.Option(1, help="Of those rooms, how many to also map and score."),
     sizes: str = typer.Option("50,200,1000", help="Object counts for the speed measurement."),
     seed: int = typer.Option(0, help="Seed of the layouts and rooms."),
+    sga_trials: int = typer.Option(
+        4, help="Change trials per level for local SGA after the update (0 skips)."
+    ),
+    sga_rooms: str = typer.Option("kitchen", help="Rooms of the SGA trials (one map each)."),
+    sga_work_dir: Path = typer.Option(
+        None, help="Keep (or reuse) the SGA trials' scans, memories and trials here."
+    ),
 ) -> None:
-    """Relation precision/recall (procedural layouts, simulated rooms) and graph speed."""
+    """Relation precision/recall (procedural layouts, simulated rooms), local SGA after
+    change + update, and graph speed."""
     from dovsg.eval.benchio import bench_document, write_bench
     from dovsg.eval.relations_bench import markdown, run_relations_bench
 
@@ -180,6 +188,9 @@ def bench_relations(
         sizes=[int(s) for s in sizes.split(",") if s],
         seed=seed,
         mapped_rooms=mapped_rooms,
+        sga_trials=sga_trials,
+        sga_rooms=[r for r in sga_rooms.split(",") if r],
+        sga_work_dir=sga_work_dir,
     )
     doc = bench_document("relations", results, cfg)
     json_path, md_path = write_bench(out, doc, markdown(results))

@@ -17,13 +17,17 @@ noisy rendered depth) for the first ``mapped_rooms`` rooms; map objects are matc
 to instances by voxel IoU >= 0.5 (the mapping benchmark's matching) and unmatched instances
 count as misses; ``mapped_iou25`` repeats it with IoU >= 0.25 as a diagnostic (map objects on
 noisy depth are ~1.5x larger than the instances, so many true pairs fall below 0.5).
-``sga`` (local scene-graph accuracy after updates) needs the memory update: ``null``.
+``sga``: local scene-graph accuracy after a change and the memory update
+(:mod:`dovsg.eval.local_sga`), per change level, on mapped objects: the trials of
+``dovsg bench changes`` (one scan and oracle map per room, each trial one change observed from
+the robot's stop, each update from the same initial memory), ``sga_trials`` per level.
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,6 +42,8 @@ from dovsg.mapping.objects import MapObject
 from dovsg.types import Edge
 
 log = logging.getLogger(__name__)
+
+PAPER_SGA = {"minor": 0.8875, "appearance": 0.8486, "positional": 0.8372}
 
 _DROPPABLE = ["mug", "pen", "rod", "lamp", "glass", "apple", "spoon", "cup", "book", "box"]
 
@@ -271,6 +277,38 @@ def measure_speed(
     return rows
 
 
+def score_local_sga(
+    cfg: Config, rooms: list[str], trials: int, seed: int, work_dir: Path | None
+) -> dict[str, Any] | None:
+    """Local SGA per level from the change benchmark's trials (None when ``trials`` is 0)."""
+    if trials <= 0:
+        return None
+    from dovsg.eval.change_bench import run_change_bench
+
+    res = run_change_bench(
+        cfg,
+        rooms,
+        ["minor", "appearance", "positional"],
+        trials,
+        frames=60,
+        width=320,
+        height=240,
+        seed=seed,
+        work_dir=work_dir,
+        progress=lambda m: log.info("relations bench sga: %s", m),
+        keyframe_stride=1,
+    )
+    return {
+        "sga": res["local_sga"],
+        "trials": res["trials"],
+        "rooms": rooms,
+        "scda": res["scda"],
+        "per_trial": [
+            {k: r[k] for k in ("room", "level", "trial", "sga") if k in r} for r in res["records"]
+        ],
+    }
+
+
 def _strip(scores: dict[str, dict[str, Any]] | None) -> dict[str, dict[str, Any]] | None:
     if scores is None:
         return None
@@ -288,25 +326,30 @@ def run_relations_bench(
     seed: int,
     frames: int = 40,
     mapped_rooms: int = 0,
+    sga_trials: int = 0,
+    sga_rooms: list[str] | None = None,
+    sga_work_dir: Path | None = None,
 ) -> dict[str, Any]:
     lay = score_layouts(cfg, layouts, seed)
     sim = score_sim(cfg, sim_rooms, seed, frames, mapped_rooms) if sim_rooms > 0 else None
+    sga = score_local_sga(cfg, sga_rooms or ["kitchen"], sga_trials, seed, sga_work_dir)
     return {
         "gt_objects": _strip(sim["observed"]) if sim else None,
         "gt_objects_all": _strip(sim["all"]) if sim else None,
         "mapped": _strip(sim["mapped"]) if sim else None,
         "mapped_iou25": _strip(sim["mapped_iou25"]) if sim else None,
-        "sga": None,
+        "sga": sga["sga"] if sga else None,
         "room_exact_match": {
             "gt_objects": sim["room_exact_match"] if sim else None,
             "mapped": sim["mapped_room_exact_match"] if sim else None,
         },
         "layouts": {**_strip(lay["scores"]), "n": layouts, "errors": lay["errors"]},  # type: ignore[dict-item]
-        "detail": {"layouts": lay["scores"], "sim": sim},
+        "detail": {"layouts": lay["scores"], "sim": sim, "sga": sga},
         "speed": measure_speed(cfg, sizes, seed),
         "notes": {
             "mapped": f"oracle perception + the mapper on noisy depth, first {mapped_rooms} rooms",
-            "sga": "pending: needs the memory update (the update issue wires it in)",
+            "sga": "local SGA per change level on mapped objects after change + update "
+            f"({sga_trials} trials per level; refused updates count 0)",
             "sim_frames": frames,
         },
     }
@@ -325,7 +368,13 @@ def markdown(res: dict[str, Any]) -> str:
         ["objects", "relation", "precision", "recall"], rows
     )
     exact = res["room_exact_match"]["gt_objects"]
-    out += f"\nroom exact match (gt objects): {exact}; sga: {res['sga']}\n\n"
+    out += f"\nroom exact match (gt objects): {exact}\n\n"
+    sga = res.get("sga") or {}
+    out += markdown_table(
+        ["level", "local SGA (mapped, after change + update)", "paper SGA"],
+        [[lv, sga.get(lv), PAPER_SGA[lv]] for lv in PAPER_SGA],
+    )
+    out += "\n"
     out += markdown_table(
         ["objects", "voxels", "full build s", "local update s", "rebuild s", "speed-up"],
         [

@@ -5,8 +5,10 @@ default) is made and observed from the robot's stop, and then:
 
 - **local update**: relocalisation + removal + perception on the stop's views + fusion + the
   local graph update (what ``dovsg update`` does, without the write);
-- **full rebuild**: perception and mapping of every scan keyframe again plus the stop's views,
-  and a full graph build, with the same (oracle) perception back end.
+- **full rebuild**: perception and mapping of every scan keyframe again, a full graph build and
+  the relocalisation index of the keyframes (a rebuilt memory needs it), with the same
+  (oracle) perception back end. Model loading is left out on both sides (a running robot has
+  its models loaded); the local update includes extending the index with its views.
 
 Perception is nearly free with the oracle, so a second ratio charges it at a per-frame cost
 (``--perception-s``, default 0.5 s: Grounding DINO + SAM + CLIP on a GPU) for every frame each
@@ -60,6 +62,7 @@ def run_update_bench(
     max_changes: int = 4,
 ) -> dict[str, Any]:
     from dovsg.change.bootstrap import init_memory
+    from dovsg.change.reloc_index import extend_database
     from dovsg.change.update import (
         UpdateRefused,
         plan_update,
@@ -72,6 +75,7 @@ def run_update_bench(
     from dovsg.memory import load_memory
     from dovsg.sim.changes import apply_change
     from dovsg.sim.scan import scan_room
+    from dovsg.slam.reloc import KeyframeDatabase
 
     with work_folder(work_dir, "dovsg-bench-update-") as work:
         run = work / f"{room}-{int(area_m2)}m2-s{seed}-{frames}f"
@@ -95,15 +99,24 @@ def run_update_bench(
                 progress(f"applying a {level} change ({attempt})")
                 change = apply_change(run, level, seed + attempt - 1, cfg)
             progress(f"local update from {change}")
+            obs = read_observations(change / "obs", cfg, "oracle")
+            for o in obs:  # a running robot has its models loaded: not timed on either side
+                if o.perceive is not None:
+                    o.perceive(o.views[0])
             t0 = time.perf_counter()
             reloc = relocaliser_for(snap, cfg)  # loading the stored index counts
-            obs = read_observations(change / "obs", cfg, "oracle")
             try:
                 plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
             except UpdateRefused as exc:  # timing needs a complete update: try another stop
                 refused.append(str(exc))
                 progress(str(exc))
                 continue
+            t_index = time.perf_counter()
+            # the new views must enter the relocalisation index (what dovsg update stores)
+            extend_database(
+                reloc.database, plan.posed, cfg.reloc, [str(v.frame_id) for v in plan.posed]
+            )
+            index_s = time.perf_counter() - t_index
             local_s = time.perf_counter() - t0
             break
         else:
@@ -111,25 +124,42 @@ def run_update_bench(
         n_views = sum(len(o.views) for o in obs)
 
         progress(f"full rebuild from {len(idx)} keyframes + {n_views} views")
-        t0 = time.perf_counter()
         perceive = build_perception("oracle", reader, cfg)
         scan_frames, _ = load_frames(reader, idx, cfg)
+        perceive(scan_frames[0])  # loaded models, as on the local side
+        t0 = time.perf_counter()
         _, objects, _, seconds, _ = map_frames(scan_frames, perceive, cfg)
+        t_map = time.perf_counter()
         build_graph(objects, cfg, version=2)
+        t_graph = time.perf_counter()
+        KeyframeDatabase.build(scan_frames, cfg.reloc)  # the rebuilt memory needs its index
         full_s = time.perf_counter() - t0
         full_perception = seconds["perception"]
         local_perception = plan.seconds.get("perception", 0.0)
         n_scan = len(idx)
-        charged_full = full_s - full_perception + perception_s * n_scan
+        # the issue charges the rebuild for every scan frame, the update for its stop's views
+        charged_full = full_s - full_perception + perception_s * frames
         charged_local = local_s - local_perception + perception_s * n_views
+        charged_full_keyframes = full_s - full_perception + perception_s * n_scan
         sizes = stored_sizes(memory, 1)
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         return {
             "speedup_vs_full_rebuild": full_s / local_s,
             "speedup_charged": charged_full / charged_local,
+            "speedup_charged_keyframes_only": charged_full_keyframes / charged_local,
             "local_update_s": local_s,
             "full_rebuild_s": full_s,
-            "local_update_breakdown_s": {k: round(v, 3) for k, v in plan.seconds.items()},
+            "local_update_breakdown_s": {
+                **{k: round(v, 3) for k, v in plan.seconds.items()},
+                "reloc_index": round(index_s, 3),
+            },
+            "full_rebuild_breakdown_s": {
+                "mapping": round(t_map - t0, 3),
+                "perception_in_mapping": round(full_perception, 3),
+                "graph": round(t_graph - t_map, 3),
+                "reloc_index": round(full_s - (t_graph - t0), 3),
+            },
+            "scan_frames_charged": frames,
             "perception_charged_s_per_frame": perception_s,
             "full_rebuild_frames": n_scan,
             "local_update_views": n_views,
@@ -159,6 +189,10 @@ def markdown(r: dict[str, Any]) -> str:
             f"speed-up (perception at {r['perception_charged_s_per_frame']} s/frame)",
             r["speedup_charged"],
         ],
+        [
+            "speed-up (perception charged for the mapped keyframes only)",
+            r.get("speedup_charged_keyframes_only"),
+        ],
         ["peak RSS (MB)", r["peak_rss_mb"]],
         ["objects + graph (bytes/m2)", r["objects_bytes_per_m2"]],
         ["keyframes (bytes/m2)", r["keyframes_bytes_per_m2"]],
@@ -168,7 +202,10 @@ def markdown(r: dict[str, Any]) -> str:
         "# dovsg bench update\n\n"
         + markdown_table(["quantity", "value"], rows)
         + f"\n{r['room']}, {r['area_m2']} m2, scan {r['scan']}; rebuild {r['full_rebuild_frames']} "
-        f"frames, local update {r['local_update_views']} views; command: `{r.get('command', '')}`\n"
+        f"frames (charged for {r.get('scan_frames_charged')} scan frames), local update "
+        f"{r['local_update_views']} views; command: `{r.get('command', '')}`\n"
+        f"\nlocal update breakdown (s): {r['local_update_breakdown_s']}\n"
+        f"\nfull rebuild breakdown (s): {r.get('full_rebuild_breakdown_s')}\n"
     )
 
 
