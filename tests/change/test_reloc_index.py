@@ -111,7 +111,8 @@ def test_update_stores_the_extended_index(tmp_path: Path, base, monkeypatch) -> 
         extras={RELOC_EXTRA: db.to_arrays()},
     )
     obs = _observation(tmp_path, monkeypatch, fixtures.SOLIDS)
-    update_memory(mem, obs, cfg, relocaliser=_Reloc(db, VIEW_POSES))
+    res = update_memory(mem, obs, cfg, relocaliser=_Reloc(db, VIEW_POSES))
+    assert len(res.relocaliser.database) == len(db) + 3  # a long-lived caller's next one
     snap = load_memory(mem)
     stored = KeyframeDatabase.from_arrays(*snap.extras[RELOC_EXTRA])
     assert len(stored) == len(db) + 3

@@ -458,6 +458,8 @@ class MemoryUpdate:
     update: ObjectUpdate
     graph: SceneGraph
     seconds: dict[str, float]
+    relocaliser: Any = None
+    """The relocaliser over the extended index (the next update's), or None."""
 
 
 @dataclass
@@ -568,9 +570,13 @@ def update_memory(
     ]
     keyframes = list(snap.keyframes) + new_keyframes
     db = getattr(reloc, "database", None)
+    next_reloc = None
     if db is not None:  # the next relocalisation must be able to match the new views
+        from dovsg.slam.reloc import FeatureRelocaliser
+
         db = extend_database(db, plan.posed, cfg.reloc, [k.id for k in new_keyframes])
         extras[RELOC_EXTRA] = db.to_arrays()
+        next_reloc = FeatureRelocaliser(db, cfg.reloc)
     t_index = time.perf_counter()
     snap_new = replace(
         snap,
@@ -592,7 +598,9 @@ def update_memory(
         "commit": t_commit - t_index,
         "total": t_commit - t0,
     }
-    return MemoryUpdate(snap.version, got, plan.report, plan.update, plan.graph, seconds)
+    return MemoryUpdate(
+        snap.version, got, plan.report, plan.update, plan.graph, seconds, next_reloc
+    )
 
 
 def floats(a: Any) -> list[float]:
