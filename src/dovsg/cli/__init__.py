@@ -46,6 +46,7 @@ from dovsg.cli import (  # noqa: E402,F401
     demo_cmd,
     geometry_cmd,
     info_cmd,
+    longterm_cmd,
     map_cmd,
     memory_cmd,
     models_cmd,

@@ -7,11 +7,20 @@ observation poses. A draw that fails this check is regenerated with the next see
 
 ``RUN/trials/<level>-<k>/trial.json`` plus ``change/`` (the change folder of formats.md, applied
 to the initial world).
+
+``executable=True`` (the long-term benchmark, ``dovsg bench longterm``) draws only trials a
+robot can carry out in principle, so that the methods differ by their memory and not by
+impossible tasks: the objects to move are narrower than the gripper opens, the destinations are
+support surfaces (:data:`SURFACES`) no higher than :data:`MAX_SURFACE_TOP_M`, and one start
+pose (stored in ``trial.json``) reaches a goal near each of the four targets (the two objects,
+the modified one at its new place, and the two destinations) on the navigation benchmark's
+oracle grid of the changed world, with the robot's height profile.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +45,9 @@ from dovsg.sim.spec import SimError
 from dovsg.sim.world import Instance, SimWorld
 
 DESTINATION_CATEGORIES = ("furniture",)
+SURFACES = ("table", "desk", "counter", "nightstand", "dresser", "tv stand", "coffee table")
+MAX_SURFACE_TOP_M = 1.0  # ours: the arm's drop pose reaches about this high from the base
+GRASP_MARGIN_M = 0.01  # ours: an object's narrow side must be this much under the opening
 COLOUR_NAMES = {
     "red": (0.8, 0.15, 0.1),
     "orange": (1.0, 0.55, 0.1),
@@ -93,15 +105,92 @@ def _plan(a: str, b: str, x: str, c: str) -> dict[str, Any]:
     return {"subtasks": steps}
 
 
-def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict[str, Any] | None:
+class _Reach:
+    """Which start cells reach a goal near a box (navigation benchmark's oracle grid)."""
+
+    def __init__(self, world: SimWorld, cfg: Config) -> None:
+        from dovsg.navigation import build_grid, layered_traversable, split_profile
+        from dovsg.navigation.bench import START_CLEARANCE_M, height_profile, oracle_voxels
+        from dovsg.sim.sim_robot import SimRobot
+
+        nav = cfg.navigation
+        voxels = oracle_voxels(world, cfg)
+        self.grid = build_grid(voxels, nav)
+        self.starts = self.grid.traversable(START_CLEARANCE_M)
+        cells = np.argwhere(self.starts)
+        self.ok = bool(len(cells))
+        if not self.ok:
+            return
+        s0 = self.grid.centre_of(cells[0])
+        probe = SimRobot(world, cfg=cfg, start=(float(s0[0]), float(s0[1]), 0.0))
+        try:
+            profile = height_profile(probe, cfg)
+            self.opening = probe.description.gripper_width_m
+            base_r = probe.description.base_radius_m
+        finally:
+            probe.remove()
+        drive_bands, _ = split_profile(profile, base_r)
+        _, self.free = layered_traversable(voxels, drive_bands, nav)
+        _, self.turn_free = layered_traversable(voxels, profile, nav)
+
+    def starts_for(self, world: SimWorld, insts: list[Instance]) -> np.ndarray:
+        from dovsg.navigation.bench import REACH_MARGIN_M, feasible_starts
+
+        mask = self.starts.copy()
+        for inst in insts:
+            lo, hi = world.aabb(inst)
+            ok = feasible_starts(self.grid, self.free, self.turn_free, mask, lo, hi, REACH_MARGIN_M)
+            mask = np.zeros_like(mask)
+            mask[ok[:, 0], ok[:, 1]] = True
+        return np.argwhere(mask)
+
+    def graspable(self, world: SimWorld, inst: Instance) -> bool:
+        lo, hi = world.aabb(inst)
+        return float(np.min(hi[:2] - lo[:2])) < self.opening - GRASP_MARGIN_M
+
+
+_REACH: dict[str, _Reach] = {}
+REJECTIONS: Counter[str] = Counter()  # why draws were regenerated (for error messages)
+
+
+def _reach_of(run: Path, world: SimWorld, cfg: Config) -> _Reach:
+    """One reachability grid per run (ours, for speed: it takes ~10 s). It is built on the
+    world before the change; changes move small objects, which barely alter the floor plan,
+    and the targets' own boxes are taken from the changed world."""
+    key = str(Path(run).resolve())
+    if key not in _REACH:
+        _REACH[key] = _Reach(world, cfg)
+    return _REACH[key]
+
+
+def _surface(world: SimWorld, inst: Instance) -> bool:
+    return inst.label in SURFACES and float(world.aabb(inst)[1][2]) <= MAX_SURFACE_TOP_M
+
+
+TrialFilter = Callable[[dict[str, Any]], bool]
+
+
+def _try_trial(
+    run: Path,
+    level: str,
+    seed: int,
+    cfg: Config,
+    out: Path,
+    executable: bool = False,
+    accept: TrialFilter | None = None,
+) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
         initial_names = instruction_names(world)
-        ctx.nameable = lambda i: i.gt_id in initial_names
+        reach = _reach_of(run, world, cfg) if executable else None  # the unchanged world's
+        ctx.nameable = lambda i: (
+            i.gt_id in initial_names and (reach is None or reach.graspable(world, i))
+        )
         before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         try:
             entries = apply_level(ctx, level)
         except SimError:
+            REJECTIONS["change not possible"] += 1
             return None
         after = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         fill_parents(entries, before, after)
@@ -115,6 +204,10 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
         by_gt = {i.gt_id: i for i in world.instances}
         names = instruction_names(world)
         if x.gt_id not in names:
+            REJECTIONS["modified object not nameable"] += 1
+            return None
+        if reach is not None and (not reach.ok or not reach.graspable(world, x)):
+            REJECTIONS["modified object not graspable"] += 1
             return None
         objects = [
             i
@@ -126,13 +219,18 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
             and ctx.ever_seen(i)
             and parents[i.gt_id][0] in by_gt
             and by_gt[parents[i.gt_id][0]].category == "furniture"
+            and (reach is None or reach.graspable(world, i))
         ]
         furniture = [
             i
             for i in world.instances
-            if i.category in DESTINATION_CATEGORIES and i.label != "chair" and i.gt_id in names
+            if i.category in DESTINATION_CATEGORIES
+            and i.label != "chair"
+            and i.gt_id in names
+            and (reach is None or _surface(world, i))
         ]
         rng = ctx.rng
+        x_parent = parents[x.gt_id][0]
         for ai in rng.permutation(len(objects))[:8]:
             a = objects[int(ai)]
             a_parent = parents[a.gt_id][0]
@@ -140,17 +238,36 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
             if not dests:
                 continue
             b = dests[int(rng.integers(0, len(dests)))]
+            start = None
+            if reach is not None:  # cheap checks before the renders of the visibility test
+                c_choices = [f for f in furniture if f.gt_id not in (x_parent, b.gt_id)]
+                if not c_choices:
+                    continue
+                c = c_choices[int(rng.integers(0, len(c_choices)))]
+                cells = reach.starts_for(world, [a, b, x, c])
+                if not len(cells):
+                    REJECTIONS["no start reaches all four targets"] += 1
+                    continue
+                sxy = reach.grid.centre_of(cells[int(rng.integers(len(cells)))])
+                start = [float(sxy[0]), float(sxy[1]), float(rng.uniform(-np.pi, np.pi))]
+                names_now = [names[i.gt_id] for i in (a, b, x, c)]
+                if accept is not None and not accept(
+                    {"objects": [i.gt_id for i in (a, b, x, c)], "names": names_now}
+                ):
+                    REJECTIONS["rejected by the caller's filter"] += 1
+                    continue
             stops = (
                 _free_stops(ctx, _centre(world, a))[:3] + _free_stops(ctx, _centre(world, b))[:3]
             )
             seen, stop = visible_from_stops(ctx, x, stops)
             if seen < ctx.min_pixels or stop is None:
+                REJECTIONS["change not visible during task 1"] += 1
                 continue
-            x_parent = parents[x.gt_id][0]
-            c_choices = [f for f in furniture if f.gt_id not in (x_parent, b.gt_id)]
-            if not c_choices:
-                continue
-            c = c_choices[int(rng.integers(0, len(c_choices)))]
+            if reach is None:
+                c_choices = [f for f in furniture if f.gt_id not in (x_parent, b.gt_id)]
+                if not c_choices:
+                    continue
+                c = c_choices[int(rng.integers(0, len(c_choices)))]
             ctx.stops = [stop]
             obs = write_observations(ctx, out / "change" / "obs", seed)
             atomic_write_json(out / "change" / "scene_graph.json", after)
@@ -160,9 +277,12 @@ def _try_trial(run: Path, level: str, seed: int, cfg: Config, out: Path) -> dict
                 entries,
                 {"level": level, "seed": seed, "from": "gt/world.json", "observations": obs},
             )
-            return _describe(
+            trial = _describe(
                 level, seed, [names[i.gt_id] for i in (a, b, x, c)], (a, b, x, c), seen, stop
             )
+            if start is not None:
+                trial["start"] = [round(v, 4) for v in start]
+            return trial
     return None
 
 
@@ -209,23 +329,44 @@ def _describe(
     }
 
 
-def generate_trials(run: str | Path, level: str, count: int, seed: int, cfg: Config) -> list[Path]:
-    """Write ``count`` trials of ``level`` under ``RUN/trials``; returns the trial files."""
+def generate_trials(
+    run: str | Path,
+    level: str,
+    count: int,
+    seed: int,
+    cfg: Config,
+    *,
+    executable: bool = False,
+    folder: str = "trials",
+    first: int = 0,
+    accept: TrialFilter | None = None,
+) -> list[Path]:
+    """Write ``count`` trials of ``level`` under ``RUN/<folder>``; returns the trial files.
+
+    Trial ``k`` (``first <= k < first + count``) depends only on (``seed``, ``level``, ``k``),
+    so a longer set extends a shorter one. ``executable``: see the module docstring (they also
+    carry a ``start`` base pose). ``accept`` (executable trials only) sees
+    ``{"objects": [a, b, x, c] gt ids, "names": [...]}`` before the visibility renders and may
+    reject a draw, e.g. when the initial map lacks an object the tasks need."""
     run = Path(run)
     if level not in LEVELS:
         raise SimError(f"unknown change level {level!r} (known: {', '.join(LEVELS)})")
     written = []
-    for k in range(count):
-        out = run / "trials" / f"{level}-{k}"
+    for k in range(first, first + count):
+        out = run / folder / f"{level}-{k}"
         for attempt in range(cfg.sim.trial_attempts):
-            trial = _try_trial(run, level, seed * 1000 + k * 50 + attempt, cfg, out)
+            trial = _try_trial(
+                run, level, seed * 1000 + k * 50 + attempt, cfg, out, executable, accept
+            )
             if trial is not None:
                 trial["attempts"] = attempt + 1
+                trial["executable"] = executable
                 written.append(atomic_write_json(out / "trial.json", trial))
                 break
         else:
+            why = ", ".join(f"{k}: {n}" for k, n in REJECTIONS.most_common())
             raise SimError(
-                f"{run}: no {level} trial passed the visibility check "
-                f"in {cfg.sim.trial_attempts} draws"
+                f"{run}: no {level} trial passed the checks "
+                f"in {cfg.sim.trial_attempts} draws (rejections so far: {why})"
             )
     return written

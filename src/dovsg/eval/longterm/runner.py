@@ -1,0 +1,272 @@
+"""Runs the long-term benchmark: rooms prepared once, then one job per (trial, method) in
+parallel worker processes, resumable and bounded by a time budget.
+
+- Resume: an episode whose log exists under ``WORK/logs`` is read, not rerun. A crashed
+  episode writes ``<method>.error.json`` instead (rerun next time) and counts as a failed
+  trial in this run's rates (no attempts, long-term failure), so crashes never raise a rate.
+- Parallel: ``workers`` spawned processes (each loads the simulator and the text encoder once).
+  Rooms are prepared first (one job per room: scan, map, trials); then episodes, trial index
+  first, so that a budget-cut run still covers every level and method.
+- Budget: no job starts after ``budget_minutes``; running ones finish, and the results say how
+  many episodes ran, were reused, were skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from dovsg.config import Config
+from dovsg.errors import DovsgError
+from dovsg.eval.longterm.methods import LOCALISATION, METHODS
+from dovsg.eval.longterm.trialset import (
+    LongtermError,
+    Paths,
+    ScanOptions,
+    TrialKey,
+    ensure_trials,
+    prepare_room,
+    trial_keys,
+)
+from dovsg.fsutil import atomic_write_json
+
+Progress = Callable[[str], None]
+
+
+def _worker_init() -> None:
+    # one thread per worker: the workers already share the cores
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is optional
+        pass
+
+
+def _room_job(
+    work: str,
+    room: str,
+    seed: int,
+    levels: list[str],
+    trials: int,
+    cfg_d: dict[str, Any],
+    scan_d: dict[str, Any],
+) -> dict[str, Any]:
+    cfg = Config.from_dict(cfg_d)
+    paths = Paths(Path(work))
+    t0 = time.perf_counter()
+    info = prepare_room(paths, room, seed, cfg, ScanOptions(**scan_d))
+    missing: dict[str, str] = {}
+    for lv in levels:
+        for k in range(trials):  # one at a time: a level that runs dry keeps what it has
+            try:
+                ensure_trials(paths, room, seed, lv, k + 1, cfg)
+            except DovsgError as exc:
+                for j in range(k, trials):
+                    missing[TrialKey(j, room, seed, lv).id] = str(exc)[:300]
+                break
+    info["missing_trials"] = missing
+    info["wall_s"] = round(time.perf_counter() - t0, 2)
+    return info
+
+
+def _episode_job(
+    work: str,
+    trial_id: str,
+    method: str,
+    cfg_d: dict[str, Any],
+    scan_d: dict[str, Any],
+    localisation: str,
+) -> dict[str, Any]:
+    from dovsg.eval.longterm.episode import run_episode
+
+    cfg = Config.from_dict(cfg_d)
+    paths = Paths(Path(work))
+    key = TrialKey.parse(trial_id)
+    out = paths.log(key, method)
+    err = out.with_name(f"{method}.error.json")
+    try:
+        log = run_episode(paths, key, method, cfg, ScanOptions(**scan_d), localisation)
+    except Exception as exc:  # a crash is logged and counted as a failure, not hidden
+        atomic_write_json(
+            err,
+            {
+                **failed_log(key, method),
+                "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc()[-4000:],
+            },
+        )
+        return json.loads(err.read_text(encoding="utf-8"))
+    log["load_avg"] = list(os.getloadavg())
+    atomic_write_json(out, log)
+    if err.exists():
+        err.unlink()
+    return log
+
+
+def failed_log(key: TrialKey, method: str) -> dict[str, Any]:
+    """The log of an episode that crashed: a failed trial with no attempts."""
+    return {
+        "schema": "dovsg.longterm_episode",
+        "version": 1,
+        "trial": key.id,
+        "room": key.room,
+        "level": key.level,
+        "index": key.index,
+        "method": method,
+        "tasks": [],
+        "skills": {"nav": [0, 0], "pick": [0, 0], "place": [0, 0]},
+        "longterm": False,
+        "update_s": [],
+        "memory_bytes": 0,
+        "scores_after_task1": None,
+    }
+
+
+def read_log(path: Path) -> dict[str, Any] | None:
+    """A finished episode's log, or None when absent or unreadable (then it is rerun)."""
+    try:
+        data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if data.get("schema") == "dovsg.longterm_episode" else None
+
+
+def run_longterm(
+    cfg: Config,
+    rooms: Sequence[str],
+    levels: Sequence[str],
+    trials: int,
+    work_dir: Path,
+    *,
+    methods: Sequence[str] = METHODS,
+    workers: int = 2,
+    seed: int = 0,
+    budget_minutes: float | None = None,
+    scan: ScanOptions | None = None,
+    localisation: str = "oracle",
+    progress: Progress = lambda m: None,
+) -> dict[str, Any]:
+    """Every (trial, method) episode that the budget allows; returns the logs and run facts."""
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise LongtermError(f"unknown methods {bad} (known: {', '.join(METHODS)})")
+    if localisation not in LOCALISATION:
+        raise LongtermError(f"--localisation: one of {', '.join(LOCALISATION)}")
+    if workers < 1:
+        raise LongtermError(f"--workers must be >= 1, got {workers}")
+    scan = scan or ScanOptions()
+    paths = Paths(Path(work_dir))
+    t_start = time.monotonic()
+    deadline = None if budget_minutes is None else t_start + 60.0 * budget_minutes
+    cfg_d, scan_d = cfg.to_dict(), asdict(scan)
+    keys = trial_keys(rooms, levels, trials, seed)
+    rooms_info: list[dict[str, Any]] = []
+    logs: list[dict[str, Any]] = []
+    reused = 0
+    todo: list[tuple[TrialKey, str]] = []
+    for key in keys:
+        for m in methods:
+            got = read_log(paths.log(key, m))
+            if got is not None:
+                logs.append(got)
+                reused += 1
+            else:
+                todo.append((key, m))
+    progress(
+        f"{len(keys)} trials x {len(methods)} methods: {reused} logs reused, {len(todo)} to run"
+    )
+
+    def out_of_time() -> bool:
+        return deadline is not None and time.monotonic() >= deadline
+
+    skipped = 0
+    skipped_no_trial = 0
+    ctx = get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
+        need_rooms = sorted({k.room for k, _ in todo})
+        room_jobs = {
+            pool.submit(_room_job, str(paths.work), r, seed, list(levels), trials, cfg_d, scan_d): r
+            for r in need_rooms
+        }
+        ready: set[str] = set()
+        failed_rooms: dict[str, str] = {}
+        running: dict[Future[dict[str, Any]], tuple[TrialKey, str]] = {}
+        queue = list(todo)
+        while room_jobs or running or queue:
+            # start episodes whose room is ready, keeping every worker busy
+            while queue and len(running) + len(room_jobs) < workers * 2 and not out_of_time():
+                nxt = next((q for q in queue if q[0].room in ready), None)
+                if nxt is None:
+                    break
+                queue.remove(nxt)
+                key, m = nxt
+                fut = pool.submit(
+                    _episode_job, str(paths.work), key.id, m, cfg_d, scan_d, localisation
+                )
+                running[fut] = nxt
+            if out_of_time() and queue:
+                skipped += len(queue)
+                progress(f"budget reached: {len(queue)} episodes not started")
+                queue.clear()
+            if not room_jobs and not running:
+                if queue:  # their rooms failed
+                    skipped += len(queue)
+                    queue.clear()
+                break
+            done, _ = wait([*room_jobs, *running], return_when=FIRST_COMPLETED, timeout=30)
+            for fut in done:
+                if fut in room_jobs:
+                    r = room_jobs.pop(fut)
+                    try:
+                        info = fut.result()
+                        rooms_info.append(info)
+                        ready.add(r)
+                        progress(f"room {r} ready: {info}")
+                        gone = [q for q in queue if q[0].id in info["missing_trials"]]
+                        skipped_no_trial += len(gone)
+                        queue = [q for q in queue if q[0].id not in info["missing_trials"]]
+                    except Exception as exc:
+                        failed_rooms[r] = f"{type(exc).__name__}: {exc}"
+                        progress(f"room {r} failed: {failed_rooms[r]}")
+                        gone = [q for q in queue if q[0].room == r]
+                        skipped += len(gone)
+                        queue = [q for q in queue if q[0].room != r]
+                    continue
+                key, m = running.pop(fut)
+                try:
+                    log = fut.result()
+                except Exception as exc:  # the worker process itself died
+                    log = {**failed_log(key, m), "error": f"worker: {exc}"}
+                logs.append(log)
+                progress(
+                    f"{key.id} {m}: long-term {log['longterm']}, skills {log['skills']}"
+                    + (f", error {log['error'][:120]}" if "error" in log else "")
+                    + (f" ({log.get('wall_s')} s)" if "wall_s" in log else "")
+                )
+    return {
+        "logs": logs,
+        "rooms_info": rooms_info,
+        "failed_rooms": failed_rooms,
+        "episodes": {
+            "planned": len(keys) * len(methods),
+            "reused": reused,
+            "ran": len(logs) - reused,
+            "not_started": skipped,
+            "no_trial_drawn": skipped_no_trial,
+            "errors": sum(1 for g in logs if "error" in g),
+        },
+        "wall_s": round(time.monotonic() - t_start, 1),
+    }
+
+
+__all__ = ["failed_log", "read_log", "run_longterm"]

@@ -1,0 +1,234 @@
+"""The long-term benchmark's trial set: rooms, their one scan + memory, and seeded trials.
+
+Work folder layout (everything cached, so a rerun with the same options reuses it):
+
+    WORK/rooms/<room>-s<seed>/          the simulated scan (``dovsg sim scan`` run folder)
+    WORK/rooms/<room>-s<seed>/lt-trials/<level>-<k>/   the executable trials of that room
+    WORK/rooms/<room>-s<seed>.mem/      the initial memory (version 1), mapped once
+    WORK/rebuild/<trial id>/            the rebuild method's fresh scan and map of a trial
+    WORK/logs/<trial id>/<method>.json  one episode log per trial and method (resume key)
+
+A trial id is ``<room>-s<seed>/<level>-<k>``. Trial ``k`` of a (room, level) depends only on
+(seed, level, k), so ``--trials 20`` extends a ``--trials 2`` set with the same first two.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dovsg.config import Config
+from dovsg.errors import DovsgError
+
+ROOMS = ("kitchen", "living_room", "office", "bedroom")
+LEVELS = ("minor", "appearance", "positional")
+TRIAL_FOLDER = "lt-trials"
+
+
+class LongtermError(DovsgError):
+    """Bad options or a broken work folder for the long-term benchmark."""
+
+
+@dataclass(frozen=True)
+class ScanOptions:
+    frames: int = 60
+    width: int = 320
+    height: int = 240
+    map_stride: int = 2
+
+
+@dataclass(frozen=True, order=True)
+class TrialKey:
+    index: int  # first, so that sorting runs trial 0 of every room and level first
+    room: str
+    seed: int
+    level: str
+
+    @property
+    def room_id(self) -> str:
+        return f"{self.room}-s{self.seed}"
+
+    @property
+    def id(self) -> str:
+        return f"{self.room_id}/{self.level}-{self.index}"
+
+    @staticmethod
+    def parse(trial_id: str) -> TrialKey:
+        try:
+            room_id, name = trial_id.split("/")
+            room, seed = room_id.rsplit("-s", 1)
+            level, index = name.rsplit("-", 1)
+            return TrialKey(int(index), room, int(seed), level)
+        except ValueError:
+            raise LongtermError(f"malformed trial id {trial_id!r}") from None
+
+
+def room_list(n: int) -> list[str]:
+    """The first ``n`` room types (4 at most: one of each type, as the paper's 4 rooms)."""
+    if not 1 <= n <= len(ROOMS):
+        raise LongtermError(f"--rooms must be 1..{len(ROOMS)} (one room per type), got {n}")
+    return list(ROOMS[:n])
+
+
+def parse_levels(text: str) -> list[str]:
+    levels = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [lv for lv in levels if lv not in LEVELS]
+    if bad or not levels:
+        raise LongtermError(f"--levels: unknown {bad or text!r} (known: {', '.join(LEVELS)})")
+    return list(dict.fromkeys(levels))
+
+
+def trial_keys(
+    rooms: Sequence[str], levels: Sequence[str], trials: int, seed: int
+) -> list[TrialKey]:
+    """Every trial of the set, index-major: a budget-cut run still covers every level."""
+    if trials < 1:
+        raise LongtermError(f"--trials must be >= 1, got {trials}")
+    return sorted(TrialKey(k, r, seed, lv) for r in rooms for lv in levels for k in range(trials))
+
+
+@dataclass(frozen=True)
+class Paths:
+    work: Path
+
+    def run(self, room_id: str) -> Path:
+        return self.work / "rooms" / room_id
+
+    def memory(self, room_id: str) -> Path:
+        return self.work / "rooms" / f"{room_id}.mem"
+
+    def trial(self, key: TrialKey) -> Path:
+        return self.run(key.room_id) / TRIAL_FOLDER / f"{key.level}-{key.index}"
+
+    def rebuild(self, key: TrialKey) -> Path:
+        return self.work / "rebuild" / key.id
+
+    def log(self, key: TrialKey, method: str) -> Path:
+        return self.work / "logs" / key.id / f"{method}.json"
+
+    def scratch(self, key: TrialKey, method: str) -> Path:
+        return self.work / "scratch" / key.id / method
+
+
+def prepare_room(
+    paths: Paths, room: str, seed: int, cfg: Config, scan: ScanOptions
+) -> dict[str, Any]:
+    """Scan and map ``room`` once (skipped when both exist); returns timings."""
+    import time
+
+    from dovsg.change.bootstrap import init_memory
+    from dovsg.io import open_dataset
+    from dovsg.sim.scan import scan_room
+
+    room_id = f"{room}-s{seed}"
+    run, mem = paths.run(room_id), paths.memory(room_id)
+    out: dict[str, Any] = {"room": room_id}
+    if not (run / "scan.json").is_file():
+        if run.exists():  # a killed scan: start it again
+            import shutil
+
+            shutil.rmtree(run)
+        t0 = time.perf_counter()
+        scan_room(room, seed, run, cfg, frames=scan.frames, width=scan.width, height=scan.height)
+        out["scan_s"] = round(time.perf_counter() - t0, 2)
+    if not (mem / "memory.json").is_file():
+        reader = open_dataset(run)
+        t0 = time.perf_counter()
+        _, summary = init_memory(
+            reader, mem, cfg, "oracle", list(range(0, len(reader), scan.map_stride))
+        )
+        out["map_s"] = round(time.perf_counter() - t0, 2)
+        out["objects"] = summary["objects"]
+    return out
+
+
+def known_in_map(memory: Path, run: Path) -> Any:
+    """A trial filter: the initial map holds the objects the tasks name (a map object with the
+    same label whose centroid lies within 5 cm of the instance's box in the scan's ground
+    truth). The modified object of an Appearance trial is exempt: it is new by design."""
+    from dovsg.memory import load_memory
+
+    snap = load_memory(memory, 1, keyframes=False)
+    cents = [(o.label, o.centroid()) for o in snap.objects if len(o.voxels)]
+    gt = json.loads((run / "gt" / "scene_graph.json").read_text(encoding="utf-8"))
+    boxes = {
+        n["id"]: (n["label"], np.asarray(n["bbox_min"]) - 0.05, np.asarray(n["bbox_max"]) + 0.05)
+        for n in gt["nodes"]
+        if n.get("bbox_min") is not None
+    }
+
+    def holds(gt_id: str) -> bool:
+        if gt_id not in boxes:
+            return False
+        label, lo, hi = boxes[gt_id]
+        return any(lab == label and np.all(c >= lo) and np.all(c <= hi) for lab, c in cents)
+
+    def accept_for(level: str) -> Any:
+        def accept(draw: dict[str, Any]) -> bool:
+            a, b, x, c = draw["objects"]
+            need = [a, b, c] + ([] if level == "appearance" else [x])
+            return all(holds(g) for g in need)
+
+        return accept
+
+    return accept_for
+
+
+def ensure_trials(
+    paths: Paths, room: str, seed: int, level: str, count: int, cfg: Config
+) -> list[Path]:
+    """The room's first ``count`` executable trials of ``level`` (generated when missing)."""
+    from dovsg.sim.trials import generate_trials
+
+    room_id = f"{room}-s{seed}"
+    run = paths.run(room_id)
+    accept = known_in_map(paths.memory(room_id), run)(level)
+    out = []
+    for k in range(count):
+        trial = run / TRIAL_FOLDER / f"{level}-{k}" / "trial.json"
+        if not trial.is_file():
+            generate_trials(
+                run,
+                level,
+                1,
+                seed,
+                cfg,
+                executable=True,
+                folder=TRIAL_FOLDER,
+                first=k,
+                accept=accept,
+            )
+        out.append(trial)
+    return out
+
+
+def read_trial(path: Path) -> dict[str, Any]:
+    try:
+        data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise LongtermError(f"{path}: unreadable trial ({exc})") from None
+    if data.get("schema") != "dovsg.sim_trial" or "start" not in data:
+        raise LongtermError(f"{path}: not an executable dovsg.sim_trial (no start pose)")
+    return data
+
+
+__all__ = [
+    "LEVELS",
+    "ROOMS",
+    "LongtermError",
+    "Paths",
+    "ScanOptions",
+    "TrialKey",
+    "ensure_trials",
+    "known_in_map",
+    "parse_levels",
+    "prepare_room",
+    "read_trial",
+    "room_list",
+    "trial_keys",
+]

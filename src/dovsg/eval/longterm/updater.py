@@ -1,0 +1,134 @@
+"""The executor's memory updaters for the benchmark's methods (``dovsg.robot.memory_link``).
+
+:class:`LocalUpdater` (dovsg, ``oracle`` localisation) runs the memory update of
+:func:`dovsg.change.update.plan_update` in memory: held-object bookkeeping on Pick up / Place
+(as :mod:`dovsg.change.held` does on a store: out of the map while held, back moved by the
+gripper's motion), then obsolete-voxel removal, perception on the new views, fusion,
+re-identification and the local graph update; the new views become keyframes. It differs from
+:class:`dovsg.robot.pipeline_updater.PipelineUpdater` (used with ``feature`` localisation) only
+in not committing a store version per update and in taking the camera poses from the
+simulator, which keeps an episode within minutes on this machine.
+
+:class:`PoseOnly` (static, rebuild): the memory never changes; the base pose is localised.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from dovsg.config import Config
+from dovsg.eval.longterm.methods import MapState, OracleRelocaliser
+
+
+def _base_of(view: Any) -> Any:
+    return np.asarray(view.pose) @ np.linalg.inv(np.asarray(view.camera_to_base))
+
+
+class LocalUpdater:
+    """``(memory, observation) -> MemoryUpdate`` with ``skill_event`` (EventAware)."""
+
+    def __init__(self, state: MapState, robot: Any, cfg: Config) -> None:
+        self.state, self.robot, self.cfg = state, robot, cfg
+        self.relocaliser = OracleRelocaliser(robot)
+        self.held: dict[str, Any] = {}
+        self.event: Any = None
+        self.history: list[dict[str, Any]] = []
+
+    def skill_event(self, event: Any) -> None:
+        self.event = event
+
+    def _held(self) -> dict[str, Any]:
+        from dovsg.graph import update_graph
+        from dovsg.mapping.objects import ObjectMap
+        from dovsg.robot.memory_link import PICKED, PLACED
+
+        ev, s = self.event, self.state
+        self.event = None
+        if ev is None or ev.object_id is None:
+            return {}
+        objects = ObjectMap(dict(s.objects.objects), s.objects.next_index)
+        if ev.kind == PICKED and ev.object_id in objects:
+            self.held[ev.object_id] = objects.remove(ev.object_id)
+            info = {"held": f"picked up {ev.object_id}"}
+        elif ev.kind == PLACED and ev.object_id in self.held:
+            obj = self.held.pop(ev.object_id)
+            t = np.eye(4) if ev.transform is None else np.asarray(ev.transform, dtype=np.float64)
+            objects.add(replace(obj, voxels=obj.voxels.transformed(t)))
+            info = {"held": f"placed {ev.object_id}"}
+        else:
+            return {"held_error": f"{ev.kind} {ev.object_id}: not in the map / not held"}
+        s.version += 1
+        s.graph = update_graph(s.graph, objects, {ev.object_id}, self.cfg, version=s.version)
+        s.objects = objects
+        return info
+
+    def __call__(self, memory: Any, observation: Any) -> Any:
+        from dovsg.change.update import UpdateRefused, plan_update, read_observations
+        from dovsg.robot.memory_link import Memory, MemoryUpdate
+
+        t0 = time.perf_counter()
+        info: dict[str, Any] = {"observation": observation.folder.name, **self._held()}
+        s = self.state
+        obs = read_observations(observation.folder, self.cfg, "oracle")
+        try:
+            plan = plan_update(
+                s.objects,
+                s.graph,
+                s.version,
+                obs,
+                self.relocaliser,
+                self.cfg,
+                s.keyframes,
+                self.held,
+            )
+        except UpdateRefused as exc:
+            info.update({"applied": False, "refused": str(exc)[:300]})
+            self.history.append(info)
+            return MemoryUpdate(Memory(list(s.objects), s.graph, s.version), None, info)
+        s.version += 1
+        s.objects, s.graph = plan.update.objects, plan.graph
+        self.held = dict(plan.still_held)
+        s.keyframes = s.keyframes + list(plan.posed)  # the new views become keyframes
+        info.update(
+            {
+                "applied": True,
+                "version": s.version,
+                "changes": [
+                    {"object": c["object"], "label": c["label"], "kind": c["kind"]}
+                    for c in plan.report.get("changes", [])
+                ],
+                "found": len(plan.report.get("found", [])),
+                "parts_s": {k: round(v, 3) for k, v in plan.seconds.items()},
+                "seconds": round(time.perf_counter() - t0, 3),
+            }
+        )
+        self.history.append(info)
+        return MemoryUpdate(
+            Memory(list(s.objects), s.graph, s.version), _base_of(plan.posed[0]), info
+        )
+
+
+class PoseOnly:
+    """The static and rebuild methods' updater: the memory never changes; the base pose is
+    localised (the truth with ``oracle`` localisation, else the relocaliser's estimate)."""
+
+    def __init__(self, robot: Any, relocaliser: Any = None) -> None:
+        self.robot, self.relocaliser = robot, relocaliser
+        self.history: list[dict[str, Any]] = []
+
+    def __call__(self, memory: Any, observation: Any) -> Any:
+        from dovsg.robot.memory_link import MemoryUpdate
+
+        if self.relocaliser is None:
+            return MemoryUpdate(memory, self.robot.true_base_pose(), {})
+        res = self.relocaliser.relocalise([f.with_pose(None) for f in observation.frames])
+        info = {"reloc_ok": res.ok}
+        self.history.append(info)
+        return MemoryUpdate(memory, res.base_pose if res.ok else None, info)
+
+
+__all__ = ["LocalUpdater", "PoseOnly"]
