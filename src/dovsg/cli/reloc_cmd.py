@@ -25,8 +25,16 @@ def bench_reloc(
         help="Queries START:STOP:STRIDE, relocalised from RGB-D alone.",
     ),
     out: Path = typer.Option(Path("benchmarks/results/reloc.json"), "--json", help="Output JSON."),
-    gt_drift_every: int = typer.Option(
-        10, help="Every n-th query also measures how far ICP moves its ground truth (0: off)."
+    reference_every: int = typer.Option(
+        1,
+        "--reference-every",
+        help="Every n-th query is also scored against the map-consistent reference (0: off).",
+    ),
+    colour_calibration: str = typer.Option(
+        "auto",
+        "--colour-calibration",
+        help="Register colour to the depth camera first: auto (7scenes for 7-Scenes data), "
+        "7scenes, none.",
     ),
 ) -> None:
     """Success rate (< 5 cm, < 5 deg), median errors and seconds per query."""
@@ -34,6 +42,7 @@ def bench_reloc(
     from dovsg.eval.benchio import bench_document, write_bench
     from dovsg.io import FrameSelection, open_dataset
     from dovsg.slam.reloc.bench import markdown, run_reloc_benchmark
+    from dovsg.slam.reloc.registration import CALIBRATIONS
 
     cfg = resolve_config(ctx)
     scan = open_dataset(data)
@@ -43,15 +52,30 @@ def bench_reloc(
         map_sel, query_sel = FrameSelection.parse(map_frames), FrameSelection.parse(query_frames)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
+    name = colour_calibration
+    if name == "auto":
+        name = "7scenes" if scan.format_name == "7scenes" else "none"
+    if name not in CALIBRATIONS:
+        raise typer.BadParameter(f"--colour-calibration: one of auto, {', '.join(CALIBRATIONS)}")
     keyframes = list(scan.frames(map_sel))
     err_console.print(f"{len(keyframes)} keyframes from {data}; relocalising {query_sel}")
     results = run_reloc_benchmark(
-        keyframes, lambda: scan.frames(query_sel), cfg.reloc, gt_drift_every=gt_drift_every
+        keyframes,
+        lambda: scan.frames(query_sel),
+        cfg.reloc,
+        reference_every=reference_every,
+        calibration=CALIBRATIONS[name],
     )
-    results.update(data=str(data), map_frames=str(map_sel), query_frames=str(query_sel))
+    results.update(
+        data=str(data),
+        map_frames=str(map_sel),
+        query_frames=str(query_sel),
+        colour_calibration=name,
+    )
     command = (
         f"dovsg bench reloc --data {data} --map-frames {map_frames} "
-        f"--query-frames {query_frames} --gt-drift-every {gt_drift_every} --json {out}"
+        f"--query-frames {query_frames} --reference-every {reference_every} "
+        f"--colour-calibration {colour_calibration} --json {out}"
     )
     doc = bench_document("reloc", results, cfg)
     json_path, md_path = write_bench(out, doc, markdown(results, command))
