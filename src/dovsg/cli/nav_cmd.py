@@ -44,15 +44,37 @@ def bench_skills(
     out: Path = typer.Option(Path("benchmarks/results/skills.json"), "--json", help="Output JSON."),
     seeds: int = typer.Option(5, help="Seeds per room."),
     rooms: str = typer.Option("office,kitchen", help="Comma-separated room types."),
+    memory: str = typer.Option(
+        "oracle",
+        help="oracle (simulator memory, oracle relocalisation) | mapped (scan -> map -> "
+        "memory store, the real update with relocalisation from the observations).",
+    ),
+    live_grasp: bool = typer.Option(False, "--live-grasp", help="Grasp from live perception."),
+    work_dir: Path = typer.Option(None, help="Keep scans, memories and observations here."),
+    frames: int = typer.Option(60, help="mapped: frames of each room's scan."),
+    width: int = typer.Option(320, help="mapped: scan and observation image width."),
+    height: int = typer.Option(240, help="mapped: scan and observation image height."),
 ) -> None:
-    """nav / pick / place success of Go to -> Pick up -> Go to -> Place episodes on SimRobot
-    (oracle memory and relocalisation), one chosen episode per room and seed."""
+    """nav / pick / place success of Go to -> Pick up -> Go to -> Place episodes on SimRobot,
+    one chosen episode per room and seed (item 6's criteria on the simulator's truth)."""
     from dovsg.eval.benchio import bench_document, markdown_table, write_bench
     from dovsg.eval.skills import run_skills_bench
 
     cfg = resolve_config(ctx)
+    if memory == "mapped":
+        cfg.robot.observation_width, cfg.robot.observation_height = width, height
     names = tuple(r.strip() for r in rooms.split(",") if r.strip())
-    results = run_skills_bench(cfg, rooms=names, seeds=seeds)
+    results = run_skills_bench(
+        cfg,
+        rooms=names,
+        seeds=seeds,
+        memory=memory,
+        work=work_dir,
+        frames=frames,
+        width=width,
+        height=height,
+        live=live_grasp,
+    )
     doc = bench_document("skills", results, cfg)
     rows = [
         [
@@ -68,8 +90,14 @@ def bench_skills(
     ]
     head = (
         f"# Skills benchmark\n\nnav {results['nav']}, pick {results['pick']}, place "
-        f"{results['place']} over {results['episodes_run']} episodes (oracle memory and "
-        f"relocalisation; no episode found: {', '.join(results['no_episode']) or 'none'}).\n\n"
+        f"{results['place']} over {results['episodes_run']} episodes ({memory} memory, "
+        f"relocalisation: {results['relocalisation']}, live grasp: {live_grasp}; no episode "
+        f"found: {', '.join(results['no_episode']) or 'none'}).\n\nPer room: "
+        + ", ".join(
+            f"{r} nav {v['nav']:.2f} pick {v['pick']:.2f} place {v['place']:.2f}"
+            for r, v in results["per_room"].items()
+        )
+        + "\n\n"
     )
     table = markdown_table(["room", "seed", "object", "target", "nav", "pick", "place"], rows)
     write_bench(out, doc, head + table + "\n")

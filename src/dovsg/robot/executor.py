@@ -119,6 +119,11 @@ class Executor:
         self._grasp_world: Pose | None = None  # gripper (TCP) in the world at the grasp
         self._moved: Pose | None = None  # the held object's motion from grasp to release
         self._sub: Subtask | None = None  # the subtask running (for the monitor)
+        # where the base went (its estimate; the truth too when the robot knows it: a
+        # simulator) and where it observed, for plots
+        self.path_xy: list[tuple[float, float]] = []
+        self.true_path_xy: list[tuple[float, float]] = []
+        self.stops_xy: list[tuple[float, float]] = []
 
     # ---- memory --------------------------------------------------------------------------
     def observe(self, event: SkillEvent) -> dict[str, Any] | None:
@@ -126,6 +131,7 @@ class Executor:
         if self.update is None or self.work_dir is None:
             return None
         self.observations += 1
+        self.stops_xy.append(self._xy()[0])
         name = f"obs_{self.observations:03d}"
         obs = self.robot.capture_observations(self.work_dir / name, name)
         if isinstance(self.update, EventAware):
@@ -150,6 +156,20 @@ class Executor:
     def _to_base(self, points: np.ndarray) -> np.ndarray:
         inv = np.linalg.inv(self.robot.base_pose())
         return np.asarray(points @ inv[:3, :3].T + inv[:3, 3], dtype=np.float64)
+
+    def _xy(self) -> tuple[tuple[float, float], tuple[float, float] | None]:
+        x, y, _ = matrix_to_pose(self.robot.base_pose())
+        truth = getattr(self.robot, "true_base_pose", None)
+        if truth is None:
+            return (round(x, 3), round(y, 3)), None
+        tx, ty, _ = matrix_to_pose(truth())
+        return (round(x, 3), round(y, 3)), (round(tx, 3), round(ty, 3))
+
+    def _record(self) -> None:
+        est, true = self._xy()
+        self.path_xy.append(est)
+        if true is not None:
+            self.true_path_xy.append(true)
 
     def _tell(self, moment: str, target: Grounded) -> None:
         if self.monitor is not None and self._sub is not None:
@@ -188,11 +208,20 @@ class Executor:
         goal_yaw = self.start_pose[2] if back else plan.goal.yaw
         follower = PathFollower(plan.waypoints, goal_yaw, nav)
 
+        ticks = 0
+
         def send(v: float, w: float, dt: float) -> tuple[bool, str]:
+            nonlocal ticks
             res = self.robot.move_base_velocity(v, w, dt)
+            ticks += 1
+            if ticks % 5 == 0:  # 4 Hz is plenty for a plot
+                self._record()
             return res.ok, res.reason
 
+        self._record()
+
         res = drive(follower, lambda: matrix_to_pose(self.robot.base_pose()), send)
+        self._record()
         detail = {
             "goal": [plan.goal.x, plan.goal.y, goal_yaw],
             "ticks": res.steps,
@@ -343,4 +372,7 @@ class Executor:
             "subtasks": [e.to_dict() for e in self.log],
             "observations": self.observations,
             "memory_version": self.memory.version,
+            "path_xy": self.path_xy,
+            "true_path_xy": self.true_path_xy,
+            "stops_xy": self.stops_xy,
         }

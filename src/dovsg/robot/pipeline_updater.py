@@ -52,17 +52,22 @@ class PipelineUpdater:
     ``skill_event(event)`` before it: :class:`~dovsg.robot.memory_link.EventAware`).
 
     ``perception`` names the back end run on the new views (``oracle`` in the simulator: the
-    observation folders carry ground-truth masks). The keyframe database is loaded once.
+    observation folders carry ground-truth masks).
     """
 
-    def __init__(self, store: str | Path, cfg: Config, perception: str = "oracle") -> None:
-        from dovsg.change.update import relocaliser_for
-        from dovsg.memory import MemoryStore
-
+    def __init__(
+        self,
+        store: str | Path,
+        cfg: Config,
+        perception: str = "oracle",
+        relocaliser: Any = None,
+    ) -> None:
         self.store = Path(store)
         self.cfg = cfg
         self.perception = perception
-        self.relocaliser = relocaliser_for(MemoryStore(self.store).load(), cfg)
+        # None: the store's own keyframe database, reloaded at every update (each update
+        # extends it with its views); a relocaliser double only in tests and oracle studies
+        self.relocaliser = relocaliser
         self.history: list[dict[str, Any]] = []
         self.pending: SkillEvent | None = None
 
