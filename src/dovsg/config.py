@@ -145,6 +145,12 @@ class PerceptionConfig:
         "image-share limit for large_classes (bedroom: the 0.3 limit dropped close bed views)",
     )
     min_score: float = param(0.25, "release")
+    reference_width: int = param(
+        640,
+        "ours: issue 6 bench",
+        "pixel sizes (min_mask_pixels by area, oracle jitter by width) hold at this width and "
+        "shrink with smaller images (320x240: 6 px, 1 px); 0 = absolute",
+    )
     contained_inner: float = param(0.8, "release", "intersection/area_j for box j inside box i")
     contained_outer: float = param(0.7, "release", "intersection/area_i upper bound")
     masked_crop_weight: float = param(0.75, "release", "CLIP: masked crop vs padded crop")
@@ -214,6 +220,15 @@ class MappingConfig:
         0.7,
         "ours: issue 6 bench",
         "(cos+1)/2 of labels needed to associate/merge (keys on a nightstand stay keys); 0 = off",
+    )
+    merge_containment: float = param(
+        0.8,
+        "ours: issue 6 bench",
+        "final merge: a box this much inside the other's counts as overlapping; 0 = off "
+        "(4 rooms: precision 0.93 -> 0.97, recall kept)",
+    )
+    merge_containment_min_text: float = param(
+        0.9, "ours: issue 6 bench", "(cos+1)/2 of the labels for the containment rule"
     )
     lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
     lift_edge_margin_px: int = param(

@@ -123,3 +123,28 @@ def test_filter_objects() -> None:
     )
     assert filter_objects(m, 10, 3) == ["o1", "o2"]
     assert m.ids() == ["o0"]
+
+
+def _slab(lo: tuple[float, float, float], shape: tuple[int, int, int]) -> VoxelSet:
+    g = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1).reshape(-1, 3)
+    return VoxelSet.from_points(np.asarray(lo) + (g + 0.5) * 0.01, size=0.01)
+
+
+def test_a_piece_inside_the_whole_box_merges_with_containment() -> None:
+    f = _unit([1, 0])
+    # a bed top and one of its sides seen apart: they share no voxel, but the side's box lies
+    # inside the box of the bed (top + the other side)
+    top = _slab((0, 0, 0.4), (100, 60, 1)).union(_slab((0, 0, 0), (100, 1, 40)))
+    side = _slab((0, 0.59, 0), (100, 1, 39))
+    whole = MapObject("o0", "bed", top, f, f, 9)
+    piece = MapObject("o1", "bed", side, f, f, 3)
+    keys = MapObject("o2", "keys", _slab((0.2, 0.2, 0.41), (6, 3, 1)), f, _unit([0, 1]), 3)
+    paper = MappingConfig(merge_containment=0.0)
+    ours = MappingConfig(merge_containment=0.9)
+    assert pair_score(whole, piece, paper) < paper.merge_threshold
+    assert pair_score(whole, piece, ours) > ours.merge_threshold
+    # different labels stay apart however contained (the label gate)
+    assert pair_score(whole, keys, ours) == -np.inf
+    m = _map(whole, piece, keys)
+    assert merge_similar(m, ours) == 1 and sorted(m.ids()) == ["o0", "o2"]
+    assert len(m["o0"].voxels) == len(top) + len(side)

@@ -154,3 +154,32 @@ def test_from_a_native_scan_with_ground_truth(synthetic, tmp_path) -> None:
     )
     with pytest.raises(ValueError, match="does not match"):
         oracle.frame(small)
+
+
+def test_contained_fragments_are_subtracted_from_their_instance(synthetic) -> None:
+    # the paper's post-processing runs on oracle masks too: a fragment's box lies inside its
+    # instance's box, so the instance's mask gives the fragment's pixels back
+    frames, masks = synthetic
+    cfg = PerceptionConfig(
+        max_mask_fraction=1.0,
+        oracle_miss_rate=0.0,
+        oracle_mask_jitter_px=0,
+        oracle_fragment_rate=1.0,
+    )
+    dets = _oracle(masks, cfg).frame(frames[0])
+    frags = [d for d in dets if d.meta["kind"] == "fragment"]
+    whole = [d for d in dets if d.meta["kind"] == "instance"]
+    assert frags and whole
+    for f in frags:
+        assert f.mask.any()
+        assert all(not (w.mask & f.mask).any() for w in whole if w.label == f.label)
+
+
+def test_jitter_bound_scales_with_the_image_width() -> None:
+    from dovsg.perception.oracle import jitter_bound
+
+    cfg = PerceptionConfig()
+    assert jitter_bound(cfg, 640) == jitter_bound(cfg, 1280) == 2
+    assert jitter_bound(cfg, 320) == 1 and jitter_bound(cfg, 80) == 1
+    assert jitter_bound(PerceptionConfig(reference_width=0), 320) == 2
+    assert jitter_bound(PerceptionConfig(oracle_mask_jitter_px=0), 320) == 0

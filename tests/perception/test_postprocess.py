@@ -295,3 +295,30 @@ def test_subtract_contained_matches_pairwise_reference(n: int, seed: int) -> Non
                 expect[i] &= ~masks[j]  # always the original mask j, not an updated one
     np.testing.assert_array_equal(out, expect)
     assert out is not masks or not c.any()
+
+
+def test_furniture_labels_may_fill_the_image() -> None:
+    masks = np.zeros((3, 20, 50), bool)
+    masks[:, :, :30] = True  # 60 % of the image
+    scores = np.full(3, 0.9)
+    params = PostprocessParams.from_config(PerceptionConfig())
+    assert "mattress" in params.large_classes  # a synonym of bed
+    kept = mask_filter(masks, scores, params, ["bed", "mug", "mattress"])
+    assert kept.tolist() == [True, False, True]
+    # without labels (or with the limit at the paper's value) the 30 % rule holds for all
+    assert not mask_filter(masks, scores, params).any()
+    strict = PostprocessParams.from_config(PerceptionConfig(max_mask_fraction_large=0.3))
+    assert not mask_filter(masks, scores, strict, ["bed", "mug", "bed"]).any()
+    with pytest.raises(PerceptionInputError):
+        mask_filter(masks, scores, params, ["bed"])
+
+
+def test_min_mask_pixels_scale_with_the_image_area_below_the_reference() -> None:
+    params = PostprocessParams.from_config(PerceptionConfig())
+    assert params.min_pixels(640) == params.min_pixels(1280) == 25
+    assert params.min_pixels(320) == 6  # 25 / 4
+    assert PostprocessParams.from_config(PerceptionConfig(reference_width=0)).min_pixels(320) == 25
+    masks = np.zeros((2, 240, 320), bool)
+    masks[0].flat[:6] = True
+    masks[1].flat[:5] = True
+    assert mask_filter(masks, np.ones(2), params).tolist() == [True, False]

@@ -82,19 +82,41 @@ def denoise_object(obj: MapObject, cfg: MappingConfig) -> None:
     obj.voxels = denoise_voxels(obj.voxels, cfg)
 
 
+def box_containment(
+    a: tuple[NDArray[np.float64], NDArray[np.float64]],
+    b: tuple[NDArray[np.float64], NDArray[np.float64]],
+) -> float:
+    """Share of the smaller box's volume inside the other box."""
+    inter = np.clip(np.minimum(a[1], b[1]) - np.maximum(a[0], b[0]), 0.0, None).prod()
+    smaller = min(float(np.prod(a[1] - a[0])), float(np.prod(b[1] - b[0])))
+    return float(inter) / smaller if smaller > 0 else 0.0
+
+
 def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
-    """Object-object similarity: the association score with a symmetric overlap."""
+    """Object-object similarity: the association score with a symmetric overlap.
+
+    With ``merge_containment`` > 0 (ours), a pair where the smaller object's box lies at least
+    that much inside the other's counts as fully overlapping: two views of a bed from
+    opposite sides share only an edge of voxels, yet one piece sits inside the whole's box.
+    Containment only counts for labels that agree closely (``merge_containment_min_text``):
+    objects on a shelf lie inside its box, and a looser gate lets the shelf swallow them.
+    """
     if a.is_part != b.is_part or not len(a.voxels) or not len(b.voxels):
+        return -np.inf
+    vis = feature_similarity(a.visual_feature, b.visual_feature)
+    text = feature_similarity(a.text_feature, b.text_feature)
+    if text is not None and text < cfg.min_text_similarity:
         return -np.inf
     r = cfg.nn_radius_voxels
     geo = max(
         float(a.voxels.has_neighbour(b.voxels, r).mean()),
         float(b.voxels.has_neighbour(a.voxels, r).mean()),
     )
-    vis = feature_similarity(a.visual_feature, b.visual_feature)
-    text = feature_similarity(a.text_feature, b.text_feature)
-    if text is not None and text < cfg.min_text_similarity:
-        return -np.inf
+    same_kind = text is None or text >= cfg.merge_containment_min_text
+    if cfg.merge_containment > 0 and geo < 1.0 and same_kind:
+        inside = box_containment(voxel_extent(a.voxels), voxel_extent(b.voxels))
+        if inside >= cfg.merge_containment:
+            geo = 1.0
     return combine(geo, vis, text, cfg)
 
 

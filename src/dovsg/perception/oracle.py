@@ -4,14 +4,18 @@ Masks and labels come from the ``gt/`` sidecar (instance masks + instance -> lab
 imperfect with the realism defaults of ``perception.oracle_*`` (issue 6):
 
 - each instance is missed in a frame with probability 0.10;
-- each reported mask is eroded or dilated by k pixels, k uniform in [-2, 2];
+- each reported mask is eroded or dilated by k pixels, k uniform in [-2, 2] at 640 px width
+  (scaled with the width below ``perception.reference_width``: [-1, 1] at 320x240);
 - its label is replaced with probability 0.05 by a synonym or similar class
   (:mod:`dovsg.perception.synonyms`);
 - with probability 0.05 a spurious fragment (the pixels of a random sub-window of the
   instance's box, 20-60 % of its width and height) is reported as its own detection.
 
 Scores are uniform in [0.5, 1.0] (fragments [0.3, 0.7]). The robot's and the held object's
-pixels are removed and the paper's mask filters applied (``postprocess.mask_filter``).
+pixels are removed and the paper's post-processing after segmentation applied exactly as for
+the model back ends (``postprocess.filter_segments``: mask-size and score filters, then the
+masks of contained boxes subtracted from their containers, so a drawer's dilated mask gives
+its handle's pixels back).
 Visual features come from the crop pixels only (:mod:`dovsg.perception.pixelstats`, masked
 and padded crops mixed 0.75 / 0.25 as for CLIP), never from the instance id; text features
 from the configured text encoder. Everything is deterministic given ``perception.seed`` and
@@ -35,9 +39,8 @@ from dovsg.perception.postprocess import (
     PostprocessParams,
     boxes_from_masks,
     crops,
-    exclude_pixels,
+    filter_segments,
     fuse_visual,
-    mask_filter,
 )
 from dovsg.perception.synonyms import similar_to
 from dovsg.types import RGBDFrame
@@ -76,6 +79,17 @@ def fragment_of(mask: NDArray[np.bool_], rng: np.random.Generator) -> NDArray[np
     return mask & window
 
 
+def jitter_bound(cfg: PerceptionConfig, width: int) -> int:
+    """``oracle_mask_jitter_px`` at ``width``: scaled by width below ``reference_width``
+    (a segmenter's masks are upsampled from a fixed low-resolution grid, so its boundary
+    error is a share of the image, not a pixel count), never under 1 px when jitter is on."""
+    px = cfg.oracle_mask_jitter_px
+    ref = cfg.reference_width
+    if px <= 0 or ref <= 0 or width >= ref:
+        return px
+    return max(1, round(px * width / ref))
+
+
 def perturb(
     instance_mask: NDArray[np.integer[Any]],
     labels: Mapping[int, str],
@@ -84,11 +98,12 @@ def perturb(
 ) -> list[NoisyDetection]:
     """The noisy detections of one ground-truth instance image (see the module docstring)."""
     ids = [int(i) for i in np.unique(instance_mask) if int(i) in labels]
+    jitter = jitter_bound(cfg, instance_mask.shape[1])
     out: list[NoisyDetection] = []
     for iid in ids:
         # draw every random number for every instance so one choice does not shift the others
         missed = rng.random() < cfg.oracle_miss_rate
-        k = int(rng.integers(-cfg.oracle_mask_jitter_px, cfg.oracle_mask_jitter_px + 1))
+        k = int(rng.integers(-jitter, jitter + 1))
         swap = rng.random() < cfg.oracle_label_swap_rate
         pick = rng.random()
         frag = rng.random() < cfg.oracle_fragment_rate
@@ -146,20 +161,29 @@ class OraclePerception:
         noisy = perturb(inst, self.labels, self.cfg, rng)
         if not noisy:
             return []
-        masks = exclude_pixels(np.stack([d.mask for d in noisy]), frame.excluded_mask)
+        masks = np.stack([d.mask for d in noisy])
         scores = np.array([d.score for d in noisy])
-        keep = np.flatnonzero(mask_filter(masks, scores, self.params))
-        if keep.size == 0:
+        labels = [d.label for d in noisy]
+        kept = filter_segments(
+            boxes_from_masks(masks),
+            scores,
+            masks,
+            scores,
+            masks.shape[1:],
+            self.params,
+            frame.excluded_mask,
+            labels,
+        )
+        if kept.index.size == 0:
             return []
-        masks = masks[keep]
-        boxes = boxes_from_masks(masks)
+        keep, masks, boxes = kept.index, kept.masks, kept.boxes
         masked, plain = crops(frame.rgb, masks, boxes, self.params.crop_padding_px)
         visual = fuse_visual(
             self.visual.encode_images(masked),
             self.visual.encode_images(plain),
             self.params.masked_crop_weight,
         )
-        labels = [noisy[i].label for i in keep]
+        labels = [labels[i] for i in keep]
         names = list(dict.fromkeys(labels))
         text = dict(zip(names, self.text_encoder.encode_text(names), strict=True))
         return [

@@ -100,7 +100,7 @@ def detect_objects(
         masks, mask_scores = segmenter.segment(image, boxes)
     with times.stage("postprocess"):
         kept = filter_segments(
-            boxes, scores, masks, mask_scores, image.shape, params, excluded=excluded
+            boxes, scores, masks, mask_scores, image.shape, params, excluded, labels
         )
         masked, plain = crops(image, kept.masks, kept.boxes, params.crop_padding_px)
     if kept.index.size == 0:

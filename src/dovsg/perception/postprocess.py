@@ -1,14 +1,17 @@
 """Detection post-processing of the paper, in numpy (torchvision's NMS does not work here).
 
 Order, per image: class-agnostic NMS on the detector's boxes -> (segmentation) -> robot and
-held-object pixels removed from the masks -> masks under ``min_mask_pixels``, over
-``max_mask_fraction`` of the image, or with detector score under ``min_score`` dropped ->
+held-object pixels removed from the masks -> masks under ``min_mask_pixels`` (scaled by
+area below ``reference_width``), over
+``max_mask_fraction`` of the image (``max_mask_fraction_large`` for furniture labels), or
+with detector score under ``min_score`` dropped ->
 masks of boxes contained in a bigger box subtracted from the bigger one's mask -> masks left
 under ``min_mask_pixels`` dropped -> crops for the visual feature.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,9 +38,22 @@ class PostprocessParams:
     masked_crop_weight: float = 0.75
     crop_padding_px: int = 20
     max_detections: int = 100
+    large_classes: frozenset[str] = frozenset()
+    max_mask_fraction_large: float = 1.0
+    reference_width: int = 0
+
+    def min_pixels(self, width: int) -> int:
+        """``min_mask_pixels`` for an image ``width`` wide: scaled by area below the reference
+        width (ours: 25 px at 640x480 is a mug at 4 m; at 320x240 the same mug has 6 px)."""
+        if self.reference_width <= 0 or width >= self.reference_width:
+            return self.min_mask_pixels
+        return max(1, round(self.min_mask_pixels * (width / self.reference_width) ** 2))
 
     @classmethod
     def from_config(cls, cfg: PerceptionConfig) -> PostprocessParams:
+        from dovsg.perception.synonyms import similar_to
+
+        large = {c for name in cfg.large_classes for c in (name, *similar_to(name))}
         return cls(
             nms_iou=cfg.nms_iou,
             min_mask_pixels=cfg.min_mask_pixels,
@@ -48,6 +64,9 @@ class PostprocessParams:
             masked_crop_weight=cfg.masked_crop_weight,
             crop_padding_px=cfg.crop_padding_px,
             max_detections=cfg.max_detections,
+            large_classes=frozenset(large),
+            max_mask_fraction_large=cfg.max_mask_fraction_large,
+            reference_width=cfg.reference_width,
         )
 
 
@@ -147,15 +166,29 @@ def exclude_pixels(
 
 
 def mask_filter(
-    masks: NDArray[np.bool_], scores: NDArray[Any], params: PostprocessParams
+    masks: NDArray[np.bool_],
+    scores: NDArray[Any],
+    params: PostprocessParams,
+    labels: Sequence[str] | None = None,
 ) -> NDArray[np.bool_]:
-    """Which detections survive: enough pixels, not too much of the image, confident enough."""
+    """Which detections survive: enough pixels, not too much of the image, confident enough.
+
+    A detection whose label is one of ``params.large_classes`` (furniture) may cover up to
+    ``max_mask_fraction_large`` of the image (ours): the paper's 30 % limit removes background
+    boxes, but it also removes every close view of a bed or a wardrobe.
+    """
     area = masks.sum(axis=(1, 2))
     image_pixels = masks.shape[1] * masks.shape[2]
     scores = np.asarray(scores, np.float64)
+    limit = np.full(len(masks), params.max_mask_fraction)
+    if labels is not None and params.large_classes:
+        if len(labels) != len(masks):
+            raise PerceptionInputError(f"{len(masks)} masks but {len(labels)} labels")
+        large = np.array([label in params.large_classes for label in labels], dtype=bool)
+        limit[large] = max(params.max_mask_fraction, params.max_mask_fraction_large)
     return (
-        (area >= params.min_mask_pixels)
-        & (area <= params.max_mask_fraction * image_pixels)
+        (area >= params.min_pixels(masks.shape[2]))
+        & (area <= limit * image_pixels)
         & (scores >= params.min_score)
     )
 
@@ -224,6 +257,7 @@ def filter_segments(
     image_shape: tuple[int, ...],
     params: PostprocessParams,
     excluded: NDArray[np.bool_] | None = None,
+    labels: Sequence[str] | None = None,
 ) -> Kept:
     """Everything between the segmenter and the encoder (see the module docstring)."""
     masks = check_masks(masks, image_shape, "segmenter output")
@@ -234,11 +268,11 @@ def filter_segments(
             f"{len(mask_scores)} mask scores: counts differ"
         )
     masks = exclude_pixels(masks, excluded)
-    index = np.flatnonzero(mask_filter(masks, scores, params))
+    index = np.flatnonzero(mask_filter(masks, scores, params, labels))
     sub = subtract_contained(
         boxes[index], masks[index], params.contained_inner, params.contained_outer
     )
-    left = sub.sum(axis=(1, 2)) >= params.min_mask_pixels
+    left = sub.sum(axis=(1, 2)) >= params.min_pixels(masks.shape[2])
     index, sub = index[left], sub[left]
     return Kept(
         index=index.astype(np.int64),
