@@ -9,7 +9,7 @@ import pytest
 
 from dovsg import fixtures
 from dovsg.change.reloc_index import extend_database
-from dovsg.change.update import RELOC_EXTRA, update_memory
+from dovsg.change.update import RELOC_EXTRA, relocaliser_for, update_memory
 from dovsg.config import Config
 from dovsg.memory import Keyframe, load_memory, save_memory
 from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase, RelocResult
@@ -114,7 +114,11 @@ def test_update_stores_the_extended_index(tmp_path: Path, base, monkeypatch) -> 
     res = update_memory(mem, obs, cfg, relocaliser=_Reloc(db, VIEW_POSES))
     assert len(res.relocaliser.database) == len(db) + 3  # a long-lived caller's next one
     snap = load_memory(mem)
-    stored = KeyframeDatabase.from_arrays(*snap.extras[RELOC_EXTRA])
+    # the base index is shared with version 1; version 2 adds only its part
+    np.testing.assert_array_equal(snap.extras[RELOC_EXTRA][0]["poses"], db.poses)
+    part = KeyframeDatabase.from_arrays(*snap.extras[f"{RELOC_EXTRA}.2"])
+    assert part.ids == [k.id for k in snap.keyframes[len(frames) :]]
+    stored = relocaliser_for(snap, cfg).database
     assert len(stored) == len(db) + 3
-    assert stored.ids[len(db) :] == [k.id for k in snap.keyframes[len(frames) :]]
+    assert stored.ids[len(db) :] == part.ids
     np.testing.assert_allclose(stored.poses[len(db) :], np.stack(VIEW_POSES))

@@ -6,6 +6,10 @@ the whole :class:`KeyframeDatabase` would retrain the VLAD vocabulary and change
 descriptor, so the new keyframes are described with the **stored** vocabulary instead and their
 arrays appended (offset tables shifted). The result equals a database whose vocabulary was
 trained on the old keyframes only, which is what makes old and new descriptors comparable.
+
+Stored per version as a *part* (only that update's keyframes, extra ``reloc.<version>``) next
+to the unchanged version-1 ``reloc`` extra: content-addressed blobs then share the base index
+between versions instead of writing the whole index again on every update.
 """
 
 from __future__ import annotations
@@ -20,7 +24,6 @@ from dovsg.config import RelocConfig
 from dovsg.types import RGBDFrame
 
 _PER_KEYFRAME = ("poses", "intrinsics", "global", "vlad")
-_SHARED = ("vocabulary",)
 
 
 def _append_ragged(
@@ -34,35 +37,56 @@ def _append_ragged(
     return out
 
 
-def extend_database(
+def describe_keyframes(
     db: Any, frames: Sequence[RGBDFrame], cfg: RelocConfig, ids: Sequence[str]
 ) -> Any:
-    """A new database holding ``db``'s keyframes followed by the posed ``frames``.
+    """A database of the posed ``frames`` alone, described with ``db``'s vocabulary.
 
     ``ids`` name the new keyframes (the memory's keyframe ids, so both lists stay aligned).
-    ``db`` is not modified. Views without valid depth are skipped: they cannot anchor ICP.
+    Views without valid depth are skipped (they cannot anchor ICP); None when none is left.
     """
     from dovsg.slam.reloc import KeyframeDatabase
-    from dovsg.slam.reloc.database import CLOUD_FIELDS
     from dovsg.slam.reloc.features import extract_sift, vlad
 
     keep = [(f, i) for f, i in zip(frames, ids, strict=True) if np.any(f.valid_depth)]
     if not keep:
-        return db
-    old, meta = db.to_arrays()
-    fresh, _ = KeyframeDatabase.build([f for f, _ in keep], cfg).to_arrays()
+        return None
+    fresh, meta = KeyframeDatabase.build([f for f, _ in keep], cfg).to_arrays()
+    vocabulary = db.vocabulary
     # the fresh database trained its own vocabulary: describe its views with the stored one
-    fresh["vlad"] = np.stack(
-        [vlad(extract_sift(f.rgb, cfg).desc, old["vocabulary"]) for f, _ in keep]
-    )
-    arrays: dict[str, NDArray[Any]] = {k: old[k] for k in _SHARED}
-    for k in _PER_KEYFRAME:
-        arrays[k] = np.concatenate([old[k], fresh[k].astype(old[k].dtype)])
-    arrays.update(_append_ragged(old, fresh, "kp", ("uv", "desc", "xyz")))
-    for s in range(len(meta["voxel_sizes_m"])):
-        arrays.update(_append_ragged(old, fresh, f"cloud{s}", CLOUD_FIELDS))
-    meta = {**meta, "ids": list(meta["ids"]) + [str(i) for _, i in keep]}
+    fresh["vocabulary"] = np.array(vocabulary)
+    fresh["vlad"] = np.stack([vlad(extract_sift(f.rgb, cfg).desc, vocabulary) for f, _ in keep])
+    return KeyframeDatabase.from_arrays(fresh, {**meta, "ids": [str(i) for _, i in keep]})
+
+
+def concat_databases(base: Any, parts: Sequence[Any]) -> Any:
+    """``base``'s keyframes followed by each part's (all described with ``base``'s vocabulary)."""
+    from dovsg.slam.reloc import KeyframeDatabase
+    from dovsg.slam.reloc.database import CLOUD_FIELDS
+
+    if not parts:
+        return base
+    arrays, meta = base.to_arrays()
+    for part in parts:
+        new, new_meta = part.to_arrays()
+        if not np.array_equal(new["vocabulary"], arrays["vocabulary"]):
+            raise ValueError("a keyframe part was described with another vocabulary")
+        for k in _PER_KEYFRAME:
+            arrays[k] = np.concatenate([arrays[k], new[k].astype(arrays[k].dtype)])
+        arrays.update(_append_ragged(arrays, new, "kp", ("uv", "desc", "xyz")))
+        for s in range(len(meta["voxel_sizes_m"])):
+            arrays.update(_append_ragged(arrays, new, f"cloud{s}", CLOUD_FIELDS))
+        meta = {**meta, "ids": list(meta["ids"]) + list(new_meta["ids"])}
     return KeyframeDatabase.from_arrays(arrays, meta)
 
 
-__all__ = ["extend_database"]
+def extend_database(
+    db: Any, frames: Sequence[RGBDFrame], cfg: RelocConfig, ids: Sequence[str]
+) -> Any:
+    """A new database holding ``db``'s keyframes followed by the posed ``frames`` (``db`` is
+    not modified; views without valid depth are skipped)."""
+    part = describe_keyframes(db, frames, cfg, ids)
+    return db if part is None else concat_databases(db, [part])
+
+
+__all__ = ["concat_databases", "describe_keyframes", "extend_database"]

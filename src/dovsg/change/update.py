@@ -32,7 +32,7 @@ from dovsg.change.detect import (
     rename,
     same_kind,
 )
-from dovsg.change.reloc_index import extend_database
+from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
     RemovalThresholds,
@@ -426,8 +426,16 @@ def reloc_summary(summaries: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 # ---- the memory -------------------------------------------------------------------------
+def reloc_parts(extras: dict[str, Any]) -> list[str]:
+    """Names of the per-update index parts (``reloc.<version>``), in version order."""
+    pre = RELOC_EXTRA + "."
+    names = [k for k in extras if k.startswith(pre) and k[len(pre) :].isdigit()]
+    return sorted(names, key=lambda k: int(k[len(pre) :]))
+
+
 def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
-    """The stored keyframe database (built from the keyframes when the memory has none)."""
+    """The stored keyframe database, with every update's part appended (built from the
+    keyframes when the memory has none)."""
     from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase
 
     extra = snapshot.extras.get(RELOC_EXTRA)
@@ -435,10 +443,21 @@ def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
         return NoKeyframes()
     if extra is not None:
         db = KeyframeDatabase.from_arrays(*extra)
+        parts = [
+            KeyframeDatabase.from_arrays(*snapshot.extras[k]) for k in reloc_parts(snapshot.extras)
+        ]
+        db = concat_databases(db, parts)
     else:
         frames = [k.to_frame(i) for i, k in enumerate(snapshot.keyframes)]
         db = KeyframeDatabase.build(frames, cfg.reloc)
     return FeatureRelocaliser(db, cfg.reloc)
+
+
+def _base_of(db: Any, n: int) -> Any:
+    """``db`` itself (built from all ``n`` stored keyframes), checked."""
+    if len(db) != n:
+        raise DovsgError(f"relocalisation index holds {len(db)} keyframes, the memory {n}")
+    return db
 
 
 class NoKeyframes:
@@ -574,8 +593,12 @@ def update_memory(
     if db is not None:  # the next relocalisation must be able to match the new views
         from dovsg.slam.reloc import FeatureRelocaliser
 
-        db = extend_database(db, plan.posed, cfg.reloc, [k.id for k in new_keyframes])
-        extras[RELOC_EXTRA] = db.to_arrays()
+        part = describe_keyframes(db, plan.posed, cfg.reloc, [k.id for k in new_keyframes])
+        if part is not None:
+            if RELOC_EXTRA not in extras:  # the index was built from the keyframes just now
+                extras[RELOC_EXTRA] = _base_of(db, len(snap.keyframes)).to_arrays()
+            extras[f"{RELOC_EXTRA}.{version}"] = part.to_arrays()
+            db = concat_databases(db, [part])
         next_reloc = FeatureRelocaliser(db, cfg.reloc)
     t_index = time.perf_counter()
     snap_new = replace(
