@@ -42,8 +42,9 @@ def _trial_dirs(run: Path, level: str, count: int, seed: int, cfg: Config) -> li
     from dovsg.sim.trials import generate_trials
 
     have = [run / "trials" / f"{level}-{k}" for k in range(count)]
-    if not all((d / "trial.json").is_file() for d in have):
-        generate_trials(run, level, count, seed, cfg)
+    missing = [k for k, d in enumerate(have) if not (d / "trial.json").is_file()]
+    if missing:  # trial k depends only on (seed, level, k): write the missing ones only
+        generate_trials(run, level, count - missing[0], seed, cfg, first=missing[0])
     return have
 
 
