@@ -95,9 +95,7 @@ def test_known_in_map_filter(tmp_path: Path) -> None:
         {"id": "body:3", "label": "mug", "bbox_min": [3.0, 3.0, 0.0], "bbox_max": [3.1, 3.1, 0.1]},
     ]
     (run / "gt" / "scene_graph.json").write_text(json.dumps({"nodes": nodes, "edges": []}))
-    accept = known_in_map(tmp_path / "m.mem", run)
-    draw = {"objects": ["body:1", "body:2", "body:3", "body:2"], "names": []}
-    # the mug (the modified object) is not in the map: only an appearance trial may use it
-    assert accept("appearance")(draw)
-    assert not accept("minor")(draw)
-    assert not accept("positional")({"objects": ["body:3", "body:2", "body:1", "body:2"]})
+    known = known_in_map(tmp_path / "m.mem", run)
+    assert known("body:1") and known("body:2")
+    assert not known("body:3")  # no mug in the map
+    assert not known("body:99")  # not an instance

@@ -20,7 +20,7 @@ oracle grid of the changed world, with the robot's height profile.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,16 @@ from dovsg.sim.spec import SimError
 from dovsg.sim.world import Instance, SimWorld
 
 DESTINATION_CATEGORIES = ("furniture",)
-SURFACES = ("table", "desk", "counter", "nightstand", "dresser", "tv stand", "coffee table")
+SURFACES = (
+    "table",
+    "desk",
+    "counter",
+    "nightstand",
+    "dresser",
+    "tv stand",
+    "coffee table",
+    "side table",
+)
 MAX_SURFACE_TOP_M = 1.0  # ours: the arm's drop pose reaches about this high from the base
 GRASP_MARGIN_M = 0.01  # ours: an object's narrow side must be this much under the opening
 COLOUR_NAMES = {
@@ -133,20 +142,80 @@ class _Reach:
         _, self.free = layered_traversable(voxels, drive_bands, nav)
         _, self.turn_free = layered_traversable(voxels, profile, nav)
 
-    def starts_for(self, world: SimWorld, insts: list[Instance]) -> np.ndarray:
-        from dovsg.navigation.bench import REACH_MARGIN_M, feasible_starts
+    def _components(self, world: SimWorld, inst: Instance) -> set[int]:
+        """Free-space components holding a turn-safe goal cell near ``inst``'s box."""
+        from dovsg.navigation.bench import REACH_MARGIN_M
 
-        mask = self.starts.copy()
+        lo, hi = world.aabb(inst)
+        near = (
+            np.linalg.norm(self._xy - np.clip(self._xy, lo[:2], hi[:2]), axis=1) <= REACH_MARGIN_M
+        )
+        got = np.unique(self._labels[self._rc[near, 0], self._rc[near, 1]])
+        return {int(g) for g in got if g > 0}
+
+    def starts_for(self, world: SimWorld, insts: list[Instance]) -> np.ndarray:
+        """(N, 2) start cells from which every one of ``insts`` is reachable (same free-space
+        component as a turn-safe goal cell near each: the navigation benchmark's test)."""
+        from scipy import ndimage
+
+        if not hasattr(self, "_labels"):
+            self._labels, _ = ndimage.label(self.free)
+            self._rc = np.argwhere(self.free & self.turn_free)
+            self._xy = self.grid.centre_of(self._rc)
+        comps: set[int] | None = None
         for inst in insts:
-            lo, hi = world.aabb(inst)
-            ok = feasible_starts(self.grid, self.free, self.turn_free, mask, lo, hi, REACH_MARGIN_M)
-            mask = np.zeros_like(mask)
-            mask[ok[:, 0], ok[:, 1]] = True
-        return np.argwhere(mask)
+            c = self._components(world, inst)
+            comps = c if comps is None else comps & c
+        if not comps:
+            return np.zeros((0, 2), dtype=np.int64)
+        return np.argwhere(self.starts & np.isin(self._labels, sorted(comps)))
 
     def graspable(self, world: SimWorld, inst: Instance) -> bool:
         lo, hi = world.aabb(inst)
         return float(np.min(hi[:2] - lo[:2])) < self.opening - GRASP_MARGIN_M
+
+
+def _combinations(
+    objects: list[Instance],
+    furniture: list[Instance],
+    parents: dict[str, tuple[str, str]],
+    x: Instance,
+    reach: _Reach | None,
+    world: SimWorld,
+    rng: np.random.Generator,
+    wanted: Callable[[list[Instance]], bool],
+) -> Iterator[tuple[Instance, Instance, Instance | None, list[float] | None]]:
+    """Candidate (a, b, c, start) in draw order. Without ``reach`` as before: 8 objects, a
+    random destination each, c drawn later by the caller (None here). With it: every object,
+    up to 4 destinations and 4 second destinations each, only combinations one start reaches.
+    """
+    x_parent = parents[x.gt_id][0]
+    for ai in rng.permutation(len(objects))[: 8 if reach is None else None]:
+        a = objects[int(ai)]
+        dests = [f for f in furniture if f.gt_id != parents[a.gt_id][0]]
+        if not dests:
+            continue
+        if reach is None:
+            yield a, dests[int(rng.integers(0, len(dests)))], None, None
+            continue
+        for bi in rng.permutation(len(dests))[:4]:
+            b = dests[int(bi)]
+            # both objects may go to the same surface (rooms with two surfaces need it)
+            cs = [f for f in furniture if f.gt_id != x_parent]
+            for ci in rng.permutation(len(cs))[:4]:
+                c = cs[int(ci)]
+                if not wanted([a, b, x, c]):
+                    continue
+                cells = reach.starts_for(world, [a, b, x, c])
+                if not len(cells):
+                    REJECTIONS["no start reaches all four targets"] += 1
+                    continue
+                sxy = reach.grid.centre_of(cells[int(rng.integers(len(cells)))])
+                yield a, b, c, [float(sxy[0]), float(sxy[1]), float(rng.uniform(-np.pi, np.pi))]
+                break
+            else:
+                continue
+            break
 
 
 _REACH: dict[str, _Reach] = {}
@@ -178,13 +247,16 @@ def _try_trial(
     out: Path,
     executable: bool = False,
     accept: TrialFilter | None = None,
+    known: Callable[[str], bool] | None = None,
 ) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
         initial_names = instruction_names(world)
         reach = _reach_of(run, world, cfg) if executable else None  # the unchanged world's
         ctx.nameable = lambda i: (
-            i.gt_id in initial_names and (reach is None or reach.graspable(world, i))
+            i.gt_id in initial_names
+            and (reach is None or reach.graspable(world, i))
+            and (known is None or level == "appearance" or known(i.gt_id))
         )
         before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         try:
@@ -220,6 +292,7 @@ def _try_trial(
             and parents[i.gt_id][0] in by_gt
             and by_gt[parents[i.gt_id][0]].category == "furniture"
             and (reach is None or reach.graspable(world, i))
+            and (known is None or known(i.gt_id))
         ]
         furniture = [
             i
@@ -228,34 +301,27 @@ def _try_trial(
             and i.label != "chair"
             and i.gt_id in names
             and (reach is None or _surface(world, i))
+            and (known is None or known(i.gt_id))
         ]
         rng = ctx.rng
         x_parent = parents[x.gt_id][0]
-        for ai in rng.permutation(len(objects))[:8]:
-            a = objects[int(ai)]
-            a_parent = parents[a.gt_id][0]
-            dests = [f for f in furniture if f.gt_id not in (a_parent,)]
-            if not dests:
-                continue
-            b = dests[int(rng.integers(0, len(dests)))]
-            start = None
-            if reach is not None:  # cheap checks before the renders of the visibility test
-                c_choices = [f for f in furniture if f.gt_id not in (x_parent, b.gt_id)]
-                if not c_choices:
-                    continue
-                c = c_choices[int(rng.integers(0, len(c_choices)))]
-                cells = reach.starts_for(world, [a, b, x, c])
-                if not len(cells):
-                    REJECTIONS["no start reaches all four targets"] += 1
-                    continue
-                sxy = reach.grid.centre_of(cells[int(rng.integers(len(cells)))])
-                start = [float(sxy[0]), float(sxy[1]), float(rng.uniform(-np.pi, np.pi))]
-                names_now = [names[i.gt_id] for i in (a, b, x, c)]
-                if accept is not None and not accept(
-                    {"objects": [i.gt_id for i in (a, b, x, c)], "names": names_now}
-                ):
-                    REJECTIONS["rejected by the caller's filter"] += 1
-                    continue
+        renders = 0
+
+        def wanted(who: list[Instance]) -> bool:
+            if accept is None:
+                return True
+            ok = accept({"objects": [i.gt_id for i in who], "names": [names[i.gt_id] for i in who]})
+            if not ok:
+                REJECTIONS["rejected by the caller's filter"] += 1
+            return ok
+
+        for a, b, c, start in _combinations(
+            objects, furniture, parents, x, reach, world, rng, wanted
+        ):
+            if reach is not None:
+                renders += 1
+                if renders > 4:  # the visibility test renders: a few per draw at most
+                    break
             stops = (
                 _free_stops(ctx, _centre(world, a))[:3] + _free_stops(ctx, _centre(world, b))[:3]
             )
@@ -263,7 +329,7 @@ def _try_trial(
             if seen < ctx.min_pixels or stop is None:
                 REJECTIONS["change not visible during task 1"] += 1
                 continue
-            if reach is None:
+            if c is None:  # the original draw order: c after the visibility test
                 c_choices = [f for f in furniture if f.gt_id not in (x_parent, b.gt_id)]
                 if not c_choices:
                     continue
@@ -340,6 +406,7 @@ def generate_trials(
     folder: str = "trials",
     first: int = 0,
     accept: TrialFilter | None = None,
+    known: Callable[[str], bool] | None = None,
 ) -> list[Path]:
     """Write ``count`` trials of ``level`` under ``RUN/<folder>``; returns the trial files.
 
@@ -347,7 +414,8 @@ def generate_trials(
     so a longer set extends a shorter one. ``executable``: see the module docstring (they also
     carry a ``start`` base pose). ``accept`` (executable trials only) sees
     ``{"objects": [a, b, x, c] gt ids, "names": [...]}`` before the visibility renders and may
-    reject a draw, e.g. when the initial map lacks an object the tasks need."""
+    reject a draw. ``known(gt_id)`` limits the objects and destinations the tasks (and the
+    change, except an Appearance) may use, e.g. to those the initial map holds."""
     run = Path(run)
     if level not in LEVELS:
         raise SimError(f"unknown change level {level!r} (known: {', '.join(LEVELS)})")
@@ -356,7 +424,7 @@ def generate_trials(
         out = run / folder / f"{level}-{k}"
         for attempt in range(cfg.sim.trial_attempts):
             trial = _try_trial(
-                run, level, seed * 1000 + k * 50 + attempt, cfg, out, executable, accept
+                run, level, seed * 1000 + k * 50 + attempt, cfg, out, executable, accept, known
             )
             if trial is not None:
                 trial["attempts"] = attempt + 1

@@ -193,7 +193,7 @@ def run_longterm(
     skipped_no_trial = 0
     ctx = get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
-        need_rooms = sorted({k.room for k, _ in todo})
+        need_rooms = [] if out_of_time() else sorted({k.room for k, _ in todo})
         room_jobs = {
             pool.submit(_room_job, str(paths.work), r, seed, list(levels), trials, cfg_d, scan_d): r
             for r in need_rooms

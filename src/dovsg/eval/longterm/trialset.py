@@ -15,7 +15,7 @@ A trial id is ``<room>-s<seed>/<level>-<k>``. Trial ``k`` of a (room, level) dep
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -147,10 +147,11 @@ def prepare_room(
     return out
 
 
-def known_in_map(memory: Path, run: Path) -> Any:
-    """A trial filter: the initial map holds the objects the tasks name (a map object with the
-    same label whose centroid lies within 5 cm of the instance's box in the scan's ground
-    truth). The modified object of an Appearance trial is exempt: it is new by design."""
+def known_in_map(memory: Path, run: Path) -> Callable[[str], bool]:
+    """``known(gt_id)``: the initial map holds the instance (a map object with the same label
+    whose centroid lies within 5 cm of the instance's box in the scan's ground truth). The
+    trials' objects and destinations must be known; an Appearance trial's modified object is
+    new by design and exempt (``dovsg.sim.trials``)."""
     from dovsg.memory import load_memory
 
     snap = load_memory(memory, 1, keyframes=False)
@@ -162,21 +163,13 @@ def known_in_map(memory: Path, run: Path) -> Any:
         if n.get("bbox_min") is not None
     }
 
-    def holds(gt_id: str) -> bool:
+    def known(gt_id: str) -> bool:
         if gt_id not in boxes:
             return False
         label, lo, hi = boxes[gt_id]
         return any(lab == label and np.all(c >= lo) and np.all(c <= hi) for lab, c in cents)
 
-    def accept_for(level: str) -> Any:
-        def accept(draw: dict[str, Any]) -> bool:
-            a, b, x, c = draw["objects"]
-            need = [a, b, c] + ([] if level == "appearance" else [x])
-            return all(holds(g) for g in need)
-
-        return accept
-
-    return accept_for
+    return known
 
 
 def ensure_trials(
@@ -187,7 +180,7 @@ def ensure_trials(
 
     room_id = f"{room}-s{seed}"
     run = paths.run(room_id)
-    accept = known_in_map(paths.memory(room_id), run)(level)
+    known = known_in_map(paths.memory(room_id), run)
     out = []
     for k in range(count):
         trial = run / TRIAL_FOLDER / f"{level}-{k}" / "trial.json"
@@ -201,7 +194,7 @@ def ensure_trials(
                 executable=True,
                 folder=TRIAL_FOLDER,
                 first=k,
-                accept=accept,
+                known=known,
             )
         out.append(trial)
     return out
