@@ -514,7 +514,19 @@ class ManipulationConfig:
         0.006, "ours", "each open finger keeps this from the object's points on the way down"
     )
     finger_pad_half_m: float = param(
-        0.012, "ours", "half the finger pad's width (across the finger travel)"
+        0.019, "ours", "half the finger pad's width across the finger travel (sim xArm: 1.9 cm)"
+    )
+    palm_half_m: list[float] = param(
+        [0.041, 0.064],
+        "ours",
+        "half extents (across, along the finger travel) of the palm and inner knuckles above "
+        "the fingers (sim xArm URDF)",
+    )
+    palm_gap_m: float = param(
+        0.0,
+        "ours",
+        "nothing between the fingers may stand above the TCP by more than this: the sim xArm's "
+        "inner knuckles reach 0.5 cm above it (0.5 cm clearance kept)",
     )
 
 

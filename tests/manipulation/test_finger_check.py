@@ -62,3 +62,20 @@ def test_nothing_in_the_fingers_slab_is_refused() -> None:
     cand = heuristic_grasps(pts)[0]
     fitted, why = fit_fingers(pts, cand, OPENING, ManipulationConfig())
     assert fitted is None and "nothing between the fingers" in why
+
+
+def test_the_palm_backs_the_grasp_off_the_object() -> None:
+    cfg = ManipulationConfig()
+    # a 10 cm tall cup: the rule lowers the TCP by H/3 = 3.3 cm, into the palm's way
+    cup = _box((0.57, -0.03, 0.70), (0.63, 0.03, 0.80))
+    top = feasible_grasps(cup, OPENING, cfg)[0]
+    assert top.kind == "top"
+    assert top.tcp_to_base[2, 3] == pytest.approx(0.80 + cfg.palm_gap_m, abs=1e-9)
+    # a bottle from the side: the TCP stops at its near surface, not at its axis
+    bottle = _box((0.57, -0.03, 0.70), (0.63, 0.03, 0.95))
+    side = feasible_grasps(bottle, OPENING, cfg)[0]
+    assert side.kind == "side"
+    approach = side.tcp_to_base[:3, 2]
+    assert approach[0] == pytest.approx(1.0, abs=1e-6)  # from the robot at the origin, along x
+    assert side.tcp_to_base[0, 3] == pytest.approx(0.57 + cfg.palm_gap_m, abs=1e-9)
+    assert side.width_m == pytest.approx(0.06, abs=1e-9)

@@ -67,7 +67,7 @@ def run(
     work = out.with_suffix("")
     with open_run_world(sim) as world:
         robot, profile = place_robot(
-            world, load_store_memory(memory), cfg, start=_start(start), seed=seed
+            world, load_store_memory(memory, cfg), cfg, start=_start(start), seed=seed
         )
         doc = run_task(
             memory,

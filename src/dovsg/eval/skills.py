@@ -214,7 +214,7 @@ def choose_episode(
     nav = cfg.navigation
     mem = memory if memory is not None else oracle_memory(world)
     voxels = [o.voxels for o in mem.objects]
-    grid = build_grid(voxels, nav)
+    grid = build_grid(voxels, nav, floor_xy=mem.floor_xy)
     starts = grid.traversable(START_CLEARANCE_M)
     cells = np.argwhere(starts)
     if not len(cells):
@@ -227,8 +227,8 @@ def choose_episode(
     finally:
         probe.remove()
     drive_bands, _ = split_profile(profile, base_r)
-    _, free = layered_traversable(voxels, drive_bands, nav)
-    _, turn_free = layered_traversable(voxels, profile, nav)
+    _, free = layered_traversable(voxels, drive_bands, nav, floor_xy=mem.floor_xy)
+    _, turn_free = layered_traversable(voxels, profile, nav, floor_xy=mem.floor_xy)
     # the phrases are the labels, so only labels that name one instance are unambiguous
     counts: dict[str, int] = {}
     for i in world.instances:
@@ -317,7 +317,7 @@ def run_skills_bench(
             store = None
             if memory == "mapped":
                 run, store = mapped_memory(room, seed, base, cfg, frames, width, height)
-                mem = load_store_memory(store)
+                mem = load_store_memory(store, cfg)
                 world = open_run_world(run)
             else:
                 world = generate_settled(room, seed, cfg)

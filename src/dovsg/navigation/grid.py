@@ -7,8 +7,10 @@ voxels and anything above the robot are ignored.
 **Observed** cells: the map keeps object voxels only (no free-space rays), so the evidence that
 floor was seen is the extent of the map itself. By default a cell is observed when it lies in
 the 2-D bounding box of all map voxels (walls and furniture bound a scanned room); a caller
-with better evidence (floor voxels, camera frusta) passes its own ``observed`` mask, which is
-intersected with that box. Unobserved cells are obstacles: the robot never plans into space
+with better evidence passes its own ``observed`` mask, which is intersected with that box, or
+the floor its views saw (``floor_xy``, from the memory's keyframes), which replaces the box:
+walls are never seen as floor, so they stay unobserved (blocked) although the map holds no
+wall objects. Unobserved cells are obstacles: the robot never plans into space
 it has not seen.
 
 Inflation: a cell is **traversable** when its distance to the nearest obstacle or unobserved
@@ -92,17 +94,23 @@ def build_grid(
     | None = None,
     observed: NDArray[np.bool_] | None = None,
     margin_m: float = 0.0,
+    floor_xy: NDArray[np.float64] | None = None,
 ) -> OccupancyGrid:
     """Occupancy grid of the voxels' floor extent (or ``bounds`` = ((xmin, ymin), (xmax, ymax))).
 
     ``observed`` (same shape as the grid, optional) narrows the bounding-box evidence; see the
-    module docstring. ``margin_m`` pads the grid with unobserved cells."""
+    module docstring. ``margin_m`` pads the grid with unobserved cells. ``floor_xy`` ((M, 2),
+    optional: where views saw the floor, see :func:`dovsg.navigation.evidence.floor_cells`)
+    replaces the bounding box: observed = cells with floor seen or with map voxels (holes of
+    one cell closed), and the grid's extent covers the floor too."""
     cfg = cfg or NavigationConfig()
     pts = _centres(voxels)
+    floor = None if floor_xy is None else np.asarray(floor_xy, np.float64).reshape(-1, 2)
     if bounds is None:
-        if not len(pts):
+        if not len(pts) and (floor is None or not len(floor)):
             raise NavigationError("no voxels to build an occupancy grid from")
-        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+        xy = pts[:, :2] if floor is None else np.concatenate([pts[:, :2], floor])
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
     else:
         lo, hi = np.asarray(bounds[0], np.float64), np.asarray(bounds[1], np.float64)
         if np.any(hi <= lo):
@@ -111,7 +119,14 @@ def build_grid(
     origin = np.floor((lo - margin_m) / cell) * cell
     w, h = (np.floor((hi + margin_m - origin) / cell).astype(np.int64) + 1).tolist()
     grid_obs = np.zeros((h, w), dtype=bool)
-    if len(pts):
+    if floor is not None:
+        for xy in (floor, pts[:, :2]):
+            cr = np.floor((xy - origin) / cell).astype(np.int64)
+            ok = (cr[:, 0] >= 0) & (cr[:, 0] < w) & (cr[:, 1] >= 0) & (cr[:, 1] < h)
+            grid_obs[cr[ok, 1], cr[ok, 0]] = True
+        # sparse floor samples leave single-cell holes; closing fills them without growing
+        grid_obs = ndimage.binary_closing(grid_obs, np.ones((3, 3), bool), border_value=1)
+    elif len(pts):
         # observed = the bounding box of the map voxels (walls and furniture bound the room)
         vr = np.floor((pts[:, :2] - origin) / cell).astype(np.int64)
         c0, r0 = np.clip(vr.min(axis=0), 0, [w - 1, h - 1])
@@ -155,13 +170,14 @@ def layered_traversable(
     cfg: NavigationConfig | None = None,
     *,
     observed: NDArray[np.bool_] | None = None,
+    floor_xy: NDArray[np.float64] | None = None,
 ) -> tuple[OccupancyGrid, NDArray[np.bool_]]:
     """One grid per height band on a common frame, each inflated by its own radius; a cell is
     traversable when it is in all of them. Returns (the grid of the whole band, the mask)."""
     cfg = cfg or NavigationConfig()
     if not profile:
         raise NavigationError("empty robot height profile")
-    full = build_grid(voxels, cfg, observed=observed)
+    full = build_grid(voxels, cfg, observed=observed, floor_xy=floor_xy)
     h, w = full.shape
     hi = full.origin + (np.array([w, h]) - 0.5) * full.cell_m
     bounds = (full.origin + 0.5 * full.cell_m, hi)
@@ -170,7 +186,7 @@ def layered_traversable(
         sub = NavigationConfig(
             **{**cfg.__dict__, "band_min_m": band.z_min_m, "band_max_m": band.z_max_m}
         )
-        g = build_grid(voxels, sub, bounds=bounds, observed=full.observed)
+        g = build_grid(voxels, sub, bounds=bounds, observed=full.observed, floor_xy=floor_xy)
         if g.shape != full.shape:
             raise NavigationError(f"band grid {g.shape} != {full.shape}")
         free &= g.traversable(band.radius_m)

@@ -182,13 +182,16 @@ class Executor:
         nav = self.cfg.navigation
         voxels = [o.voxels for o in self.memory.objects]
         drive_bands, _ = split_profile(self.profile, self.robot.description.base_radius_m)
-        _, free = layered_traversable(voxels, drive_bands, nav)
-        _, turn_free = layered_traversable(voxels, self.profile, nav)
+        floor = self.memory.floor_xy
+        _, free = layered_traversable(voxels, drive_bands, nav, floor_xy=floor)
+        _, turn_free = layered_traversable(voxels, self.profile, nav, floor_xy=floor)
         return free, turn_free
 
     def go_to(self, target: Grounded) -> Attempt:
         nav = self.cfg.navigation
-        grid = build_grid([o.voxels for o in self.memory.objects], nav)
+        grid = build_grid(
+            [o.voxels for o in self.memory.objects], nav, floor_xy=self.memory.floor_xy
+        )
         free, turn_free = self._masks()
         x, y, _ = matrix_to_pose(self.robot.base_pose())
         back = target.id == BACK
@@ -254,19 +257,23 @@ class Executor:
         home = self.robot.arm_joints()
         for cand in cands:
             grasp = cand.tcp_to_base
-            pre = grasp.copy()
-            pre[:3, 3] -= mc.pregrasp_m * grasp[:3, 2]
             lift = grasp.copy()
             lift[2, 3] += mc.lift_m
             self.robot.open_gripper()
-            for step, motion in (("pre-grasp", "pose"), ("grasp", "line")):
-                pose = pre if step == "pre-grasp" else grasp
-                mv = self.robot.move_arm_pose if motion == "pose" else self.robot.move_arm_line
-                res = mv(pose)
-                if not res.ok:
-                    reasons.append(f"{cand.kind} {step}: {res.reason}")
+            # the pre-grasp back along the approach; a shorter one when the arm cannot reach
+            # that far (an object at the edge of the reach)
+            for back in (mc.pregrasp_m, mc.pregrasp_m / 2):
+                pre = grasp.copy()
+                pre[:3, 3] -= back * grasp[:3, 2]
+                res = self.robot.move_arm_pose(pre)
+                if res.ok:
                     break
-            else:
+                reasons.append(f"{cand.kind} pre-grasp {back:.2f} m: {res.reason}")
+            if res.ok:
+                res = self.robot.move_arm_line(grasp)
+                if not res.ok:
+                    reasons.append(f"{cand.kind} grasp: {res.reason}")
+            if res.ok:
                 self.robot.close_gripper()
                 grasp_world = self.robot.base_pose() @ self.robot.tcp_pose()
                 self.robot.move_arm_line(lift)

@@ -14,6 +14,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+from numpy.typing import NDArray
+
 from dovsg.graph.scene_graph import SceneGraph
 from dovsg.mapping.objects import MapObject
 from dovsg.robot.protocol import Observation
@@ -30,6 +33,9 @@ class Memory:
     objects: list[MapObject]
     graph: SceneGraph
     version: int | None = None  # the store version this is (None: not from a store)
+    # (M, 2) grid cells where the memory's views saw floor (navigation's free-space evidence;
+    # None: the map's extent is the only evidence, see dovsg.navigation.grid)
+    floor_xy: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)

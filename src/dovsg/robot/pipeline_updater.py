@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -30,15 +31,34 @@ from dovsg.robot.protocol import Observation
 log = logging.getLogger(__name__)
 
 
-def load_store_memory(store: str | Path) -> Memory:
-    """The newest version of a memory store as the executor's :class:`Memory`."""
+def load_store_memory(store: str | Path, cfg: Config | None = None) -> Memory:
+    """The newest version of a memory store as the executor's :class:`Memory`, with the floor
+    its keyframes saw (navigation's free-space evidence)."""
     from dovsg.errors import DovsgError
     from dovsg.memory import MemoryStore
+    from dovsg.navigation.evidence import floor_cells
 
-    snap = MemoryStore(store).load(keyframes=False)
+    snap = MemoryStore(store).load()
     if snap.version is None:
         raise DovsgError(f"{store}: the memory holds no version")
-    return Memory(list(snap.objects), snap.graph, snap.version)
+    frames = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
+    nav = (cfg or Config()).navigation
+    floor = floor_cells(((f, f.pose) for f in frames if f.pose is not None), nav)
+    return Memory(list(snap.objects), snap.graph, snap.version, floor if len(floor) else None)
+
+
+def observation_floor(
+    observation: Observation, base_to_world: np.ndarray, cfg: Config
+) -> np.ndarray:
+    """Floor cells an observation saw, its views placed by the relocalised base pose."""
+    from dovsg.navigation.evidence import floor_cells
+
+    posed = [
+        (f, base_to_world @ np.asarray(f.camera_to_base))
+        for f in observation.frames
+        if f.camera_to_base is not None
+    ]
+    return floor_cells(posed, cfg.navigation)
 
 
 def _base_pose(report: dict[str, Any]) -> np.ndarray | None:
@@ -92,6 +112,7 @@ class PipelineUpdater:
     def __call__(self, memory: Memory, observation: Observation) -> MemoryUpdate:
         from dovsg.change.held import HeldObjectError
         from dovsg.change.update import UpdateRefused, update_memory
+        from dovsg.navigation.evidence import merge_floor
 
         t0 = time.perf_counter()
         event, self.pending = self.pending or SkillEvent(ARRIVED), None
@@ -109,7 +130,11 @@ class PipelineUpdater:
             info["seconds"] = round(time.perf_counter() - t0, 3)
             self.history.append(info)
             log.warning("%s", exc)
-            fresh = load_store_memory(self.store) if "held_version" in info else memory
+            fresh = (
+                replace(load_store_memory(self.store, self.cfg), floor_xy=memory.floor_xy)
+                if "held_version" in info
+                else memory
+            )
             return MemoryUpdate(fresh, None, info)
         pose = _base_pose(upd.report)
         info.update(
@@ -128,7 +153,10 @@ class PipelineUpdater:
             }
         )
         self.history.append(info)
-        new = Memory(list(upd.update.objects), upd.graph, upd.version_to)
+        floor = memory.floor_xy
+        if pose is not None:
+            floor = merge_floor(floor, observation_floor(observation, pose, self.cfg))
+        new = Memory(list(upd.update.objects), upd.graph, upd.version_to, floor)
         return MemoryUpdate(new, pose, info)
 
 

@@ -79,7 +79,7 @@ def run_task(
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
     store = None if isinstance(memory, Memory) else Path(memory)
-    mem = memory if isinstance(memory, Memory) else load_store_memory(memory)
+    mem = memory if isinstance(memory, Memory) else load_store_memory(memory, cfg)
     if not static and updater is None:
         if store is None:
             raise DovsgError("run_task: a Memory without a store needs an updater (or static)")

@@ -68,7 +68,7 @@ def place_robot(
     if start is not None:
         robot = SimRobot(world, cfg=cfg, start=start, seed=seed)
         return robot, height_profile(robot, cfg)
-    grid = build_grid([o.voxels for o in memory.objects], cfg.navigation)
+    grid = build_grid([o.voxels for o in memory.objects], cfg.navigation, floor_xy=memory.floor_xy)
     cells = np.argwhere(grid.traversable(START_CLEARANCE_M))
     if not len(cells):
         raise RobotError("the memory's map has no free cell to start from")
