@@ -230,6 +230,12 @@ class MappingConfig:
     merge_containment_min_text: float = param(
         0.9, "ours: issue 6 bench", "(cos+1)/2 of the labels for the containment rule"
     )
+    ownership_ties: str = param(
+        "smaller",
+        "ours: issue 6 bench",
+        "a voxel seen equally often by two objects goes to: smaller (object) | detections "
+        "(more; 4 rooms: overseg 0.036 vs 0.022, recall 0.964 vs 0.971)",
+    )
     lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
     lift_edge_margin_px: int = param(
         0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"

@@ -101,3 +101,17 @@ def test_text_gate_keeps_small_objects_off_their_support() -> None:
     open_cfg = MappingConfig(min_text_similarity=0.0)
     s = score_matrix([keys], _table([table]), open_cfg, "hash")[0, 0]
     assert s == pytest.approx(0.5 * 1.0 + 0.4 * 1.0 + 0.1 * 0.5)  # the paper's rule joins them
+
+
+def test_box_prefilter_does_not_change_the_geometric_score() -> None:
+    from dovsg.mapping.association import hash_geometric
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        det = VoxelSet.from_points(rng.uniform(0, 0.3, size=(400, 3)), size=0.01)
+        obj = VoxelSet.from_points(rng.uniform(0.2, 0.4, size=(300, 3)), size=0.01)
+        plain = hash_geometric(det, obj, 1)
+        fast = hash_geometric(det, obj, 1, det.centres(), voxel_extent(obj))
+        assert fast == pytest.approx(plain, abs=1e-12)
+    far = VoxelSet.from_points(np.full((5, 3), 2.0), size=0.01)
+    assert hash_geometric(det, far, 1, det.centres(), voxel_extent(far)) == 0.0

@@ -148,3 +148,17 @@ def test_a_piece_inside_the_whole_box_merges_with_containment() -> None:
     m = _map(whole, piece, keys)
     assert merge_similar(m, ours) == 1 and sorted(m.ids()) == ["o0", "o2"]
     assert len(m["o0"].voxels) == len(top) + len(side)
+
+
+def test_ownership_tie_rules_differ_when_the_smaller_object_has_fewer_detections() -> None:
+    # a bottle in front of a shelf, each voxel seen once by both: the shelf has more
+    # detections, the bottle is smaller
+    bottle_vox = _cube((0, 0, 0), n=3)
+    for ties, winner in (("detections", "o0"), ("smaller", "o1")):
+        shelf = MapObject("o0", "shelf", bottle_vox.union(_cube((0.03, 0, 0), n=6)), n_detections=6)
+        bottle = MapObject("o1", "bottle", bottle_vox, n_detections=2)
+        m = _map(shelf, bottle)
+        assert resolve_ownership(m, ties) == len(bottle_vox)
+        assert m[winner].voxels.contains_keys(bottle_vox.keys).all()
+    with pytest.raises(ValueError):
+        resolve_ownership(_map(), "largest")

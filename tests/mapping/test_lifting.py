@@ -114,3 +114,23 @@ def test_adaptive_eps_sample_is_close_to_the_full_estimate() -> None:
     full = adaptive_eps(pts, 10, 95, sample=0)
     sampled = adaptive_eps(pts, 10, 95)
     assert abs(sampled - full) / full < 0.03
+
+
+def test_mask_voxels_equal_the_whole_image_back_projection(synthetic) -> None:
+    from dovsg.geometry.camera import frame_points
+
+    frames, masks = synthetic
+    frame = frames[2]
+    for iid in np.unique(masks[2])[:4]:
+        mask = masks[2] == iid
+        for stride in (1, 2):
+            pts, flat = frame_points(
+                frame.depth, frame.intrinsics, frame.pose, 0.1, 5.0, stride=stride, mask=mask
+            )
+            ref = VoxelSet.from_points(pts, frame.rgb.reshape(-1, 3)[flat], size=0.01)
+            # pixels_per_voxel chosen so that pixel_stride gives this stride
+            d = frame.depth[mask]
+            far = float(np.percentile(d[(d >= 0.1) & (d <= 5.0)], 90))
+            ppv = 0.0 if stride == 1 else 0.01 * frame.intrinsics.fx / (far * 2.5)
+            got = mask_voxels(frame, mask, 0.01, 0.1, 5.0, ppv)
+            assert got.equals(ref)

@@ -161,15 +161,24 @@ def _shell(lo: np.ndarray, edge: float, size: float) -> VoxelSet:
 
 
 def distractors(
-    n: int, room_lo: np.ndarray, room_hi: np.ndarray, dims: tuple[int, int], size: float, seed: int
+    n: int,
+    room_lo: np.ndarray,
+    room_hi: np.ndarray,
+    dims: tuple[int, int],
+    size: float,
+    seed: int,
+    texts: Sequence[np.ndarray] = (),
 ) -> list[MapObject]:
+    """``n`` small boxes spread through the room with random visual features; their text
+    features cycle through ``texts`` (the room's own labels) so the label gate cannot skip
+    them for free, as it could with random text vectors."""
     rng = np.random.default_rng(seed)
     out = []
     for k in range(n):
         edge = float(rng.uniform(0.06, 0.12))
         lo = rng.uniform(room_lo, room_hi - edge)
         vis = normalise_rows(rng.normal(size=dims[0]))
-        text = normalise_rows(rng.normal(size=dims[1]))
+        text = texts[k % len(texts)] if texts else normalise_rows(rng.normal(size=dims[1]))
         vox = _shell(lo, edge, size)
         out.append(MapObject(f"d{k}", "distractor", vox, vis, text, n_detections=5))
     return out
@@ -216,7 +225,9 @@ def speed(
         base = ObjectMap()
         for o in own[:n]:
             base.add(o)
-        for o in distractors(max(0, n - len(base)), room_lo, room_hi, dims, c.voxel.size_m, n):
+        texts = [o.text_feature for o in own if o.text_feature is not None]
+        extra = max(0, n - len(base))
+        for o in distractors(extra, room_lo, room_hi, dims, c.voxel.size_m, n, texts):
             base.add(o)
         row: dict[str, float] = {}
         for method in ("hash", "kdtree"):

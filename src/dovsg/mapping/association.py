@@ -105,11 +105,30 @@ def boxes_overlap(
     return np.flatnonzero(hit)
 
 
-def hash_geometric(det: VoxelSet, obj: VoxelSet, radius: int) -> float:
-    """Share of ``det``'s voxels with a voxel of ``obj`` within ``radius`` voxels."""
-    if not len(det):
+def hash_geometric(
+    det: VoxelSet,
+    obj: VoxelSet,
+    radius: int,
+    det_centres: NDArray[np.float64] | None = None,
+    obj_box: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> float:
+    """Share of ``det``'s voxels with a voxel of ``obj`` within ``radius`` voxels.
+
+    With the detection's voxel centres and the object's box, only the voxels inside the box
+    grown by ``radius`` voxels are looked up (the others cannot have a neighbour): a table-wide
+    detection tested against a mug costs the voxels near the mug, not the whole table.
+    """
+    n = len(det)
+    if not n:
         return 0.0
-    return float(det.has_neighbour(obj, radius).mean())
+    if det_centres is None or obj_box is None:
+        return float(det.has_neighbour(obj, radius).mean())
+    grow = radius * det.size
+    near = np.all((det_centres >= obj_box[0] - grow) & (det_centres <= obj_box[1] + grow), axis=1)
+    if not near.any():
+        return 0.0
+    sub = det if near.all() else det.select(near)
+    return float(sub.has_neighbour(obj, radius).sum()) / n
 
 
 def bruteforce_geometric(det: VoxelSet, obj: VoxelSet, radius: int) -> float:
@@ -133,20 +152,27 @@ def score_matrix(
     for i, det in enumerate(dets):
         if method == "hash":
             cand = boxes_overlap(det.lo, det.hi, table, margin)
+            centres = det.voxels.centres() if len(cand) else None
         else:  # the baseline looks at every object
             cand = np.arange(len(table))
         for j in cand:
             obj = table.objects[j]
             if obj.is_part != det.is_part:
                 continue
+            text = feature_similarity(det.text_feature, obj.text_feature)
+            if text is not None and text < cfg.min_text_similarity:
+                continue  # gated before the geometry, in both methods
             if method == "hash":
-                geo = hash_geometric(det.voxels, obj.voxels, cfg.nn_radius_voxels)
+                geo = hash_geometric(
+                    det.voxels,
+                    obj.voxels,
+                    cfg.nn_radius_voxels,
+                    centres,
+                    (table.lo[j], table.hi[j]),
+                )
             else:
                 geo = bruteforce_geometric(det.voxels, obj.voxels, cfg.nn_radius_voxels)
             vis = feature_similarity(det.visual_feature, obj.visual_feature)
-            text = feature_similarity(det.text_feature, obj.text_feature)
-            if text is not None and text < cfg.min_text_similarity:
-                continue
             out[i, j] = combine(geo, vis, text, cfg)
     return out
 

@@ -159,17 +159,28 @@ def merge_similar(omap: ObjectMap, cfg: MappingConfig) -> int:
             merges += 1
 
 
-def resolve_ownership(omap: ObjectMap) -> int:
-    """One owner per voxel: the object that observed it most; returns voxels taken away."""
+def resolve_ownership(omap: ObjectMap, ties: str = "detections") -> int:
+    """One owner per voxel: the object that observed it most; returns voxels taken away.
+
+    Ties (equal views) go to the object with most detections (``ties="detections"``, the
+    evidence rule) or to the smaller object (``"smaller"``, ours): a big mask that covers a
+    small object's pixels (a shelf behind a bottle, each seen once) is the common error, while
+    a small mask can only take a small object's worth of its neighbour.
+    """
+    if ties not in ("detections", "smaller"):
+        raise ValueError(f"unknown ownership tie rule {ties!r}; known: detections, smaller")
     objs = [o for o in omap if len(o.voxels)]
     if len(objs) < 2:
         return 0
     keys = np.concatenate([o.voxels.keys for o in objs])
     owner = np.concatenate([np.full(len(o.voxels), i) for i, o in enumerate(objs)])
-    dets = np.concatenate([np.full(len(o.voxels), o.n_detections) for o in objs])
+    if ties == "smaller":
+        second = np.concatenate([np.full(len(o.voxels), len(o.voxels)) for o in objs])
+    else:
+        second = np.concatenate([np.full(len(o.voxels), -o.n_detections) for o in objs])
     counts = np.concatenate([o.voxels.counts for o in objs])
-    # sort by key, then most observations of the voxel, then most detections, then order
-    order = np.lexsort((owner, -dets, -counts, keys))
+    # sort by key, then most observations of the voxel, then the tie rule, then order
+    order = np.lexsort((owner, second, -counts, keys))
     k = keys[order]
     first = np.concatenate(([True], k[1:] != k[:-1]))
     losers = order[~first]

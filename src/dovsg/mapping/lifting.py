@@ -22,7 +22,6 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from dovsg.config import MappingConfig
-from dovsg.geometry.camera import frame_points
 from dovsg.geometry.filters import depth_edge_mask
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.types import RGBDFrame
@@ -234,22 +233,27 @@ def mask_voxels(
 
     With ``pixels_per_voxel > 0`` the mask is subsampled on a regular pixel grid wherever
     pixels are much finer than voxels (:func:`pixel_stride`): the voxels stay the same, the
-    cost drops with the square of the stride.
+    cost drops with the square of the stride. Only the mask's pixels are touched (one pass
+    over the image to find them), not the whole depth image per detection.
     """
     if frame.pose is None:
         raise ValueError(f"frame {frame.frame_id} has no pose; lifting needs camera-to-world")
     intr = frame.intrinsics
-    stride = 1
-    if pixels_per_voxel > 0:
-        d = frame.depth[mask]
-        with np.errstate(invalid="ignore"):
-            d = d[np.isfinite(d) & (d >= depth_min) & (d <= depth_max)]
-        stride = pixel_stride(d, min(intr.fx, intr.fy), voxel_size, pixels_per_voxel)
-    pts, flat = frame_points(
-        frame.depth, intr, frame.pose, depth_min, depth_max, stride=stride, mask=mask
-    )
-    if pts.shape[0] == 0:
+    flat = np.flatnonzero(mask)
+    z = frame.depth.reshape(-1)[flat].astype(np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(z) & (z >= depth_min) & (z <= depth_max) & (z > 0)
+    flat, z = flat[ok], z[ok]
+    v, u = np.divmod(flat, intr.width)
+    if pixels_per_voxel > 0 and z.size:
+        stride = pixel_stride(z, min(intr.fx, intr.fy), voxel_size, pixels_per_voxel)
+        if stride > 1:
+            on_grid = (u % stride == 0) & (v % stride == 0)
+            flat, z, u, v = flat[on_grid], z[on_grid], u[on_grid], v[on_grid]
+    if flat.size == 0:
         return VoxelSet.empty(voxel_size)
-    finite = np.isfinite(pts).all(axis=1)
-    colours = frame.rgb.reshape(-1, 3)[flat[finite]]
-    return VoxelSet.from_points(pts[finite], colours, size=voxel_size)
+    cam = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], axis=1)
+    pose = np.asarray(frame.pose, dtype=np.float64)
+    pts = cam @ pose[:3, :3].T + pose[:3, 3]
+    colours = frame.rgb.reshape(-1, 3)[flat]
+    return VoxelSet.from_points(pts, colours, size=voxel_size)

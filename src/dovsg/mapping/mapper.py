@@ -236,9 +236,9 @@ class Mapper:
         need = self.cfg.min_detections if min_detections is None else min_detections
         # halo voxels (a mask bleeding onto its neighbour) go to the object that saw them most
         # before merging, so they cannot make a mug look like part of its table
-        moved = resolve_ownership(self.map)
+        moved = resolve_ownership(self.map, self.cfg.ownership_ties)
         merges = merge_similar(self.map, self.cfg)
-        moved += resolve_ownership(self.map)
+        moved += resolve_ownership(self.map, self.cfg.ownership_ties)
         self.denoise(everything=True)
         removed = filter_objects(self.map, self.cfg.min_voxels, need)
         self._extents.clear()
