@@ -68,3 +68,30 @@ def test_summary_is_the_share_of_right_trials() -> None:
     bad = local_sga(pred, {"o1": "table", "o3": "tray"}, BEFORE, AFTER, ["cup"])  # cup unmapped
     assert sga_summary([good, bad, good]) == {"sga": 2 / 3, "trials": 3}
     assert sga_summary([])["sga"] is None
+
+
+def test_relations_bench_reads_local_sga_of_a_changes_result(tmp_path) -> None:
+    import json
+
+    import pytest
+
+    from dovsg.errors import DatasetError
+    from dovsg.eval.relations_bench import local_sga_of_changes
+
+    doc = {
+        "benchmark": "changes",
+        "local_sga": {"minor": 0.5, "appearance": 0.0, "positional": 1.0},
+        "trials": {"minor": 2, "appearance": 1, "positional": 1},
+        "scda": {"minor": 0.5},
+        "rooms": ["kitchen"],
+        "records": [{"room": "kitchen", "level": "minor", "trial": "minor-0", "sga": {"score": 1}}],
+        "machine": {"git": "abc"},
+    }
+    path = tmp_path / "changes.json"
+    path.write_text(json.dumps(doc))
+    block = local_sga_of_changes(path)
+    assert block["sga"] == doc["local_sga"] and block["source_git"] == "abc"
+    assert block["per_trial"][0]["sga"] == {"score": 1}
+    path.write_text("{}")
+    with pytest.raises(DatasetError, match="local SGA"):
+        local_sga_of_changes(path)

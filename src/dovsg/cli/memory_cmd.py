@@ -174,6 +174,9 @@ def bench_relations(
     sga_work_dir: Path = typer.Option(
         None, help="Keep (or reuse) the SGA trials' scans, memories and trials here."
     ),
+    sga_from: Path = typer.Option(
+        None, help="Take local SGA from a `dovsg bench changes` result JSON (same trials)."
+    ),
 ) -> None:
     """Relation precision/recall (procedural layouts, simulated rooms), local SGA after
     change + update, and graph speed."""
@@ -191,6 +194,7 @@ def bench_relations(
         sga_trials=sga_trials,
         sga_rooms=[r for r in sga_rooms.split(",") if r],
         sga_work_dir=sga_work_dir,
+        sga_from=sga_from,
     )
     doc = bench_document("relations", results, cfg)
     json_path, md_path = write_bench(out, doc, markdown(results))

@@ -298,6 +298,10 @@ def score_local_sga(
         progress=lambda m: log.info("relations bench sga: %s", m),
         keyframe_stride=1,
     )
+    return _sga_block(res, rooms)
+
+
+def _sga_block(res: dict[str, Any], rooms: list[str]) -> dict[str, Any]:
     return {
         "sga": res["local_sga"],
         "trials": res["trials"],
@@ -307,6 +311,24 @@ def score_local_sga(
             {k: r[k] for k in ("room", "level", "trial", "sga") if k in r} for r in res["records"]
         ],
     }
+
+
+def local_sga_of_changes(path: Path) -> dict[str, Any]:
+    """The local SGA a ``dovsg bench changes`` result holds (the same trials and updates; the
+    relations benchmark then need not run them again)."""
+    import json
+
+    from dovsg.errors import DatasetError
+
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+        res = doc.get("results", doc)
+        block = _sga_block(res, list(res["rooms"]))
+    except (OSError, ValueError, KeyError, AttributeError) as exc:
+        raise DatasetError(path, f"not a bench changes result with local SGA ({exc})") from None
+    block["source"] = str(path)
+    block["source_git"] = doc.get("machine", {}).get("git") if isinstance(doc, dict) else None
+    return block
 
 
 def _strip(scores: dict[str, dict[str, Any]] | None) -> dict[str, dict[str, Any]] | None:
@@ -329,10 +351,16 @@ def run_relations_bench(
     sga_trials: int = 0,
     sga_rooms: list[str] | None = None,
     sga_work_dir: Path | None = None,
+    sga_from: Path | None = None,
 ) -> dict[str, Any]:
     lay = score_layouts(cfg, layouts, seed)
     sim = score_sim(cfg, sim_rooms, seed, frames, mapped_rooms) if sim_rooms > 0 else None
-    sga = score_local_sga(cfg, sga_rooms or ["kitchen"], sga_trials, seed, sga_work_dir)
+    sga: dict[str, Any] | None
+    if sga_from is not None:
+        sga = local_sga_of_changes(sga_from)
+        sga_trials = min(sga["trials"].values()) if sga["trials"] else 0
+    else:
+        sga = score_local_sga(cfg, sga_rooms or ["kitchen"], sga_trials, seed, sga_work_dir)
     return {
         "gt_objects": _strip(sim["observed"]) if sim else None,
         "gt_objects_all": _strip(sim["all"]) if sim else None,
