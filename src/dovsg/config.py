@@ -546,6 +546,9 @@ class ExecutorConfig:
     live_cluster_eps_m: float = param(
         0.015, "ours", "live grasp: points of the object are connected at this spacing"
     )
+    reach_step_m: float = param(
+        0.1, "ours", "Pick up out of the arm's reach: step the base this much closer, once"
+    )
 
 
 @dataclass

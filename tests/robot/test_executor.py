@@ -5,6 +5,7 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 
 from dovsg.config import Config
@@ -142,3 +143,30 @@ def test_pick_up_refuses_objects_wider_than_the_gripper() -> None:
     assert ex.run_subtask(Subtask(GO_TO, "apple")).ok
     entry = ex.run_subtask(Subtask(PICK_UP, "apple"))
     assert not entry.ok and "wider than the gripper" in entry.attempts[0].reason
+
+
+def test_pick_up_out_of_reach_steps_the_base_closer_once() -> None:
+    probe = _robot()
+    mount, reach = probe.description.arm_mount[:3, 3], probe.description.reach_m
+    apple = np.array([0.63, 0.0, 0.80])
+    # the largest start x along the apple's line where its top is just beyond the reach
+    x0 = next(
+        x
+        for x in np.arange(0.6, -1.5, -0.01)
+        if np.linalg.norm(apple - mount - np.array([x, 0.0, 0.0])) > reach + 0.03
+    )
+    robot = DummyRobot(
+        start=(float(x0), 0.0, 0.0),
+        obstacles=[Rect("table", 0.6, -0.4, 1.2, 0.4)],
+        objects={"apple": (0.63, 0.0, 0.77)},
+    )
+    ex = Executor(robot, _memory(), WordEncoder(), Config())
+    entry = ex.run_subtask(Subtask(PICK_UP, "apple"))
+    assert entry.ok, entry.attempts[-1].reason
+    assert entry.attempts[0].detail["stepped_closer_m"] == pytest.approx(0.1, abs=0.02)
+    assert robot.is_holding()
+    cfg = Config()
+    cfg.executor.reach_step_m = 0.0  # no stepping: the same pick fails on reach
+    robot2 = DummyRobot(start=(float(x0), 0.0, 0.0), objects={"apple": (0.63, 0.0, 0.77)})
+    miss = Executor(robot2, _memory(), WordEncoder(), cfg).run_subtask(Subtask(PICK_UP, "apple"))
+    assert not miss.ok and "reach" in miss.attempts[0].reason

@@ -244,6 +244,34 @@ class Executor:
         return self._to_base(target.points), {"points_from": "memory"}
 
     def pick_up(self, target: Grounded) -> Attempt:
+        attempt = self._pick_here(target)
+        step = self.cfg.executor.reach_step_m
+        if attempt.ok or step <= 0 or not _out_of_reach(attempt.reason):
+            return attempt
+        # every grasp failed on reach (IK): step the base towards the object and try again
+        moved = self._step_towards(target.target_point, step)
+        again = self._pick_here(target)
+        again.detail["stepped_closer_m"] = moved
+        if not again.ok:
+            again.reason = f"{attempt.reason}; after stepping {moved:.2f} m closer: {again.reason}"
+        return again
+
+    def _step_towards(self, point: np.ndarray, distance_m: float) -> float:
+        """Turn to face ``point`` and drive up to ``distance_m`` towards it (the robot stops
+        short of any collision); returns the distance the odometry counted."""
+        x, y, yaw = matrix_to_pose(self.robot.base_pose())
+        turn = float(np.arctan2(point[1] - y, point[0] - x)) - yaw
+        turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
+        nav = self.cfg.navigation
+        w = np.deg2rad(nav.max_angular_deg_s) * np.sign(turn)
+        if abs(turn) > 1e-3:
+            self.robot.move_base_velocity(0.0, float(w), abs(turn) / abs(float(w)))
+        res = self.robot.move_base_velocity(
+            nav.max_linear_mps / 2, 0.0, distance_m / (nav.max_linear_mps / 2)
+        )
+        return round(float(res.travelled_m), 3)
+
+    def _pick_here(self, target: Grounded) -> Attempt:
         mc = self.cfg.manipulation
         if self.robot.is_holding():
             return Attempt(False, "the gripper is not empty", target.id)
@@ -276,16 +304,20 @@ class Executor:
             if res.ok:
                 self.robot.close_gripper()
                 grasp_world = self.robot.base_pose() @ self.robot.tcp_pose()
-                self.robot.move_arm_line(lift)
-                if self.robot.is_holding():
+                lifted = self.robot.move_arm_line(lift)
+                if not lifted.ok:  # the way up is blocked or out of reach: put it back
+                    reasons.append(f"{cand.kind} lift: {lifted.reason}")
+                    self.robot.open_gripper()
+                elif self.robot.is_holding():
                     self._tell("lifted", target)
                     self.robot.move_arm_joints(home)
                     self.held_id, self._grasp_world = target.id, grasp_world
                     return Attempt(
                         True, "", target.id, {**detail, "grasp": cand.kind, "width_m": cand.width_m}
                     )
-                reasons.append(f"{cand.kind}: nothing held after closing")
-                self.robot.open_gripper()
+                else:
+                    reasons.append(f"{cand.kind}: nothing held after closing")
+                    self.robot.open_gripper()
             self.robot.move_arm_joints(home)
         return Attempt(False, "; ".join(reasons), target.id, detail)
 
@@ -383,3 +415,11 @@ class Executor:
             "true_path_xy": self.true_path_xy,
             "stops_xy": self.stops_xy,
         }
+
+
+def _out_of_reach(reason: str) -> bool:
+    """Every grasp candidate failed on the arm's reach (IK), none on a collision or width."""
+    parts = [r for r in reason.split("; ") if r]
+    return bool(parts) and all(
+        any(k in r for k in ("IK", "inverse-kinematics", "reach")) for r in parts
+    )
