@@ -85,3 +85,14 @@ def test_distractors_lie_in_the_room() -> None:
         lo, hi = o.bbox()
         assert np.all(lo >= -1e-9) and np.all(hi <= 1 + 1e-9)
         assert o.visual_feature.shape == (8,) and o.text_feature.shape == (4,)
+
+
+def test_speed_part_reports_every_key_of_the_issue() -> None:
+    from dovsg.eval.mapping_bench import speed
+
+    r = speed(Config(), sizes=(10,), n_frames=1)
+    for key in ("ms_per_frame", "ms_per_frame_bruteforce", "cpu_ms_per_frame"):
+        assert set(r[key]) == {"10"} and r[key]["10"] > 0
+    assert r["speedup_vs_bruteforce"]["10"] == pytest.approx(
+        r["ms_per_frame_bruteforce"]["10"] / r["ms_per_frame"]["10"]
+    )

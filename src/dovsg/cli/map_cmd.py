@@ -131,9 +131,16 @@ def bench_mapping(
     ms: dict[str, float] = results["ms_per_frame"]  # type: ignore[assignment]
     bf: dict[str, float] = results["ms_per_frame_bruteforce"]  # type: ignore[assignment]
     sp: dict[str, float] = results["speedup_vs_bruteforce"]  # type: ignore[assignment]
+    cpu: dict[str, float] = results.get("cpu_ms_per_frame", {})  # type: ignore[assignment]
     md += "\n" + markdown_table(
-        ["map objects", "ms/frame (hash)", "ms/frame (k-d tree)", "speed-up"],
-        [[k, ms[k], bf[k], sp[k]] for k in ms],
+        [
+            "map objects",
+            "ms/frame (hash)",
+            "CPU ms/frame (hash)",
+            "ms/frame (k-d tree)",
+            "speed-up",
+        ],
+        [[k, ms[k], cpu.get(k), bf[k], sp[k]] for k in ms],
     )
     write_bench(json_out, doc, md)
     emit_json(doc)

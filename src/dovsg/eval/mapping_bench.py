@@ -12,7 +12,9 @@ objects (the room's own objects plus distractor objects, surfaces of 6-12 cm box
 through the room). Time per frame covers lifting, association, fusion and the periodic
 denoising (amortised: the pass is timed on the full map and divided by its interval).
 The same frames run with the release's brute-force association (a k-d tree per map object,
-every object tested) for the ratio.
+every object tested) for the ratio. ``ms_per_frame`` is wall time; ``cpu_ms_per_frame`` is the
+process's CPU time for the same frames (hash path), which a loaded shared machine inflates
+far less than wall time.
 """
 
 from __future__ import annotations
@@ -220,7 +222,12 @@ def speed(
     )
     dims = (int(first.shape[0]) if first is not None else 132, text.dim)
     room_lo, room_hi = np.array(ROOM.lo) + 0.05, np.array(ROOM.hi) - 0.05
-    results: dict[str, Any] = {"ms_per_frame": {}, "ms_per_frame_bruteforce": {}, "detail": {}}
+    results: dict[str, Any] = {
+        "ms_per_frame": {},
+        "ms_per_frame_bruteforce": {},
+        "cpu_ms_per_frame": {},
+        "detail": {},
+    }
     for n in sizes:
         base = ObjectMap()
         for o in own[:n]:
@@ -232,19 +239,22 @@ def speed(
         row: dict[str, float] = {}
         for method in ("hash", "kdtree"):
             cm = replace(c, mapping=replace(c.mapping, association=method))
-            ms = _time_frames(cm, base, frames, dets, repeats)
+            ms, cpu_ms = _time_frames(cm, base, frames, dets, repeats)
             probe = Mapper(cm, _copy_map(base), expected_frames=expected_frames)
             # a pass denoises the objects changed since the last one: here the room's own
             # objects (the frames touch nothing else), once per interval
             probe._dirty = {o.id for o in own if o.id in probe.map}
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             probe.denoise()
             denoise_ms = (time.perf_counter() - t0) * 1000 / probe.denoise_every
+            denoise_cpu = (time.process_time() - c0) * 1000 / probe.denoise_every
             row[method] = ms + denoise_ms
+            row[f"{method}_cpu"] = cpu_ms + denoise_cpu
             row[f"{method}_integrate"] = ms
             row[f"{method}_denoise_amortised"] = denoise_ms
         results["ms_per_frame"][str(n)] = row["hash"]
         results["ms_per_frame_bruteforce"][str(n)] = row["kdtree"]
+        results["cpu_ms_per_frame"][str(n)] = row["hash_cpu"]
         results["detail"][str(n)] = row
     results["speedup_vs_bruteforce"] = {
         k: results["ms_per_frame_bruteforce"][k] / max(v, 1e-9)
@@ -261,8 +271,9 @@ def _time_frames(
     frames: Sequence[RGBDFrame],
     dets: Sequence[list[Detection]],
     repeats: int,
-) -> float:
-    total = 0.0
+) -> tuple[float, float]:
+    """(wall, process CPU) ms per frame."""
+    total = cpu = 0.0
     count = 0
     # a running mapper keeps the boxes of the objects a frame did not touch; each timed frame
     # starts from a fresh copy of the map, so it gets those boxes as the steady state has them
@@ -272,8 +283,9 @@ def _time_frames(
             mapper = Mapper(cfg, _copy_map(base))
             mapper._extents = dict(extents)
             mapper.denoise_every = 1 << 30  # denoising is accounted separately
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             mapper.integrate(f, d)
             total += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             count += 1
-    return total * 1000 / max(count, 1)
+    return total * 1000 / max(count, 1), cpu * 1000 / max(count, 1)
