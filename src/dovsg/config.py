@@ -61,17 +61,30 @@ class OdometryConfig:
     image_scale: float = param(
         0.5, "ours: issue 3 bench", "resample frames before odometry; 0.5 is 4x faster, same ATE"
     )
+    chain_scale: float = param(
+        0.25, "ours: redkitchen", "frame-to-frame step's image scale (0.25: 3.5 cm, 0.5: 3.9 cm)"
+    )
     depth_min_m: float = param(0.1, "ours", "Kinect/RealSense depth below 10 cm is noise")
     depth_max_m: float = param(4.0, "ours", "Kinect-class depth beyond 4 m is too noisy")
     depth_diff_max_m: float = param(
         0.07, "ours: issue 3 bench", "max depth gap of an odometry correspondence"
     )
-    iterations: list[int] = param([20, 10, 5], "ours", "Gauss-Newton steps per pyramid level")
+    iterations: list[int] = param(
+        [20, 10, 5], "ours", "Gauss-Newton steps per pyramid level, finest first (Open3D tensor)"
+    )
+    depth_huber_m: float = param(0.05, "Open3D default", "Huber width of the depth residual")
+    intensity_huber: float = param(0.1, "Open3D default", "Huber width of the intensity residual")
     track_min_overlap: float = param(
         0.3, "ours", "a frame registration explaining fewer valid pixels than this is lost"
     )
+    track_max_rmse: float = param(
+        0.005, "ours: redkitchen", "reject a registration with a larger inlier RMSE (good ~0.001)"
+    )
     track_max_jump_m: float = param(
-        0.1, "ours", "a registration this far from the constant-velocity guess is rejected"
+        0.02, "ours: redkitchen", "reject a keyframe registration this far from the chain"
+    )
+    track_max_jump_deg: float = param(
+        2.0, "ours: redkitchen", "reject a keyframe registration turned this far from it"
     )
     keyframe_translation_m: float = param(0.1, "ours: issue 3 bench", "new keyframe beyond this")
     keyframe_rotation_deg: float = param(10.0, "ours: issue 3 bench", "new keyframe beyond this")
@@ -89,6 +102,13 @@ class OdometryConfig:
     loop_max_correction_m: float = param(
         0.3, "ours", "a verified edge may move the guess by at most this (else a false match)"
     )
+    place_recognition: bool = param(True, "ours", "appearance (ORB) loop candidates too")
+    place_features: int = param(500, "ours", "ORB keypoints per keyframe")
+    place_ratio: float = param(0.8, "ours: Lowe 2004", "descriptor ratio test")
+    place_inlier_m: float = param(0.05, "ours", "3-D RANSAC inlier distance of a place match")
+    place_ransac_iterations: int = param(200, "ours", "3-point hypotheses per place match")
+    place_min_inliers: int = param(25, "ours", "consistent matches needed for a place candidate")
+    place_max_candidates: int = param(3, "ours", "place candidates verified per keyframe")
     graph_max_correspondence_m: float = param(
         0.05, "ours", "Open3D global optimisation: line-process distance"
     )

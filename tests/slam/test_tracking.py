@@ -11,8 +11,9 @@ import pytest
 from dovsg.cli import main
 from dovsg.config import OdometryConfig
 from dovsg.fixtures import default_intrinsics, render
-from dovsg.geometry.transforms import look_at
+from dovsg.geometry.transforms import is_rigid, look_at
 from dovsg.io import write_scan
+from dovsg.slam.baseline import frame_to_frame_legacy
 from dovsg.slam.evaluate import absolute_trajectory_error
 from dovsg.slam.tracker import track
 from dovsg.types import RGBDFrame
@@ -33,7 +34,7 @@ def arc():
 
 
 def test_keyframe_tracking_on_synthetic_arc(arc):
-    traj = track(arc, OdometryConfig(image_scale=1.0))
+    traj = track(arc, OdometryConfig(image_scale=1.0, chain_scale=0.5))
     gt = np.array([f.pose for f in arc])
     err = absolute_trajectory_error(traj.poses, gt)
     assert traj.poses.shape == (16, 4, 4)
@@ -52,7 +53,12 @@ def test_poses_command_writes_floor_aligned_scan(arc, tmp_path):
     src = tmp_path / "scan"
     write_scan(src, [dataclasses.replace(f, pose=None) for f in arc])
     out = tmp_path / "posed"
-    rc = main(["--set", "odometry.image_scale=1.0", "poses", str(src), "--out", str(out)])
+    rc = main(
+        [
+            *("--set", "odometry.image_scale=1.0", "--set", "odometry.chain_scale=0.5"),
+            *("poses", str(src), "--out", str(out)),
+        ]
+    )
     assert rc == 0
     index = json.loads((out / "scan.json").read_text())
     poses = np.array([f["camera_to_world"] for f in index["frames"]])
@@ -79,11 +85,22 @@ def test_poses_command_errors(tmp_path):
 
 
 @pytest.mark.shared_data
-def test_redkitchen_short_sequence(redkitchen):
+def test_legacy_frame_to_frame_baseline_on_synthetic_arc(arc):
+    traj = frame_to_frame_legacy(arc, OdometryConfig())
+    err = absolute_trajectory_error(traj.poses, np.array([f.pose for f in arc]))
+    assert err.ate_rmse_m < 0.015
+    assert traj.tracking_failures == 0 and len(traj.keyframes) == 16
+    assert all(is_rigid(p, atol=1e-9) for p in traj.poses)
+
+
+def test_redkitchen_sequence_through_the_old_divergence(redkitchen):
+    """Frames 50-130: the segment where the tracker used to diverge (non-rigid chaining)."""
     from dovsg.io import open_dataset
 
-    frames = list(open_dataset(redkitchen).frames("0:40:2"))
+    frames = list(open_dataset(redkitchen).frames("50:130:2"))
     traj = track(frames, OdometryConfig())
     err = absolute_trajectory_error(traj.poses, np.array([f.pose for f in frames]))
     assert err.ate_rmse_m < 0.03
     assert traj.tracking_failures == 0
+    assert 2 <= len(traj.keyframes) < 20
+    assert all(is_rigid(p, atol=1e-9) for p in traj.poses)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import replace
 from typing import Any
@@ -12,18 +13,24 @@ from dovsg.config import OdometryConfig
 from dovsg.errors import DovsgError
 from dovsg.eval.benchio import peak_rss_mb
 from dovsg.io.base import DatasetReader, FrameSelection
+from dovsg.slam.baseline import frame_to_frame_legacy
 from dovsg.slam.evaluate import absolute_trajectory_error
 from dovsg.slam.tracker import track
 
 
 def _run(root: str, fmt: str, indices: list[int], cfg: OdometryConfig, mode: str) -> dict[str, Any]:
-    """One tracking run; also the body of a worker process (so it takes a path, not a reader)."""
+    """One tracking run; also the body of a worker process (so it takes a path, not a reader).
+
+    ``mode``: "keyframe" (the method) or "frame" (the legacy frame-to-frame baseline).
+    """
     from dovsg.io import open_dataset
 
     reader = open_dataset(root, fmt)
     gt = np.array([reader.frame(i).pose for i in indices])
+    load_before = os.getloadavg()[0]
     start, cpu = time.perf_counter(), time.process_time()
-    traj = track((reader.frame(i) for i in indices), cfg, mode=mode)
+    run = track if mode == "keyframe" else frame_to_frame_legacy
+    traj = run((reader.frame(i) for i in indices), cfg)
     elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     err = absolute_trajectory_error(traj.poses, gt)
     return {
@@ -37,7 +44,10 @@ def _run(root: str, fmt: str, indices: list[int], cfg: OdometryConfig, mode: str
         "peak_rss_mb": peak_rss_mb(),
         "keyframes": len(traj.keyframes),
         "loop_edges": traj.loop_edges,
+        "place_edges": traj.place_edges,
+        "keyframe_rejections": traj.keyframe_rejections,
         "tracking_failures": traj.tracking_failures,
+        "load_avg_1min": [load_before, os.getloadavg()[0]],
     }
 
 
@@ -50,7 +60,8 @@ def run_odometry_bench(
 ) -> dict[str, Any]:
     """The full method and (optionally) plain frame-to-frame odometry on the same frames.
 
-    The baseline runs at full resolution like the number the issue quotes (7.2 cm, 2.2 fps).
+    The baseline is Open3D's legacy hybrid odometry chained frame to frame at full resolution,
+    like the number the issue quotes (7.2 cm, 2.2 fps).
     Frame reading (JPEG/PNG decoding) counts in the time: it is part of the cost per frame.
     ``parallel`` runs the two in separate processes at once (on a busy shared machine that
     halves the wait; each run's CPU seconds stay comparable, its wall-clock fps less so).
@@ -96,9 +107,9 @@ def run_odometry_bench(
 def odometry_markdown(results: dict[str, Any]) -> str:
     from dovsg.eval.benchio import markdown_table
 
-    rows = [["keyframes + loop closure (ours)", results["method"]]]
+    rows = [["keyframes + loop closure + pose graph (ours)", results["method"]]]
     if "baseline_frame_to_frame" in results:
-        rows.append(["frame-to-frame hybrid (baseline)", results["baseline_frame_to_frame"]])
+        rows.append(["frame-to-frame legacy hybrid (baseline)", results["baseline_frame_to_frame"]])
     table = markdown_table(
         [
             "method",
@@ -108,7 +119,10 @@ def odometry_markdown(results: dict[str, Any]) -> str:
             "CPU s",
             "keyframes",
             "loop edges",
+            "by appearance",
+            "kf rejected",
             "lost",
+            "load before/after",
         ],
         [
             [
@@ -119,7 +133,10 @@ def odometry_markdown(results: dict[str, Any]) -> str:
                 r["cpu_seconds"],
                 r["keyframes"],
                 r["loop_edges"],
+                r["place_edges"],
+                r["keyframe_rejections"],
                 r["tracking_failures"],
+                "{:.1f} / {:.1f}".format(*r["load_avg_1min"]),
             ]
             for name, r in rows
         ],

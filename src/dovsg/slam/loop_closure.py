@@ -1,4 +1,5 @@
-"""Loop-closure candidates by pose proximity (pure) and their verification by registration."""
+"""Loop-closure candidates by pose proximity (pure) and their verification by registration
+(appearance candidates: :mod:`dovsg.slam.place_recognition`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import OdometryConfig
-from dovsg.geometry.transforms import invert
 from dovsg.slam.odometry import Registration, register
 from dovsg.slam.rgbd import WorkingImage
 
@@ -43,18 +43,19 @@ def proximity_candidates(
 def verify_edge(
     source: WorkingImage,
     target: WorkingImage,
-    source_pose: NDArray[Any],
-    target_pose: NDArray[Any],
+    start: NDArray[Any],
     cfg: OdometryConfig,
 ) -> Registration | None:
-    """Register ``source`` to ``target`` from their current pose guesses; None if rejected.
+    """Register ``source`` to ``target`` from ``start`` (source -> target); None if rejected.
 
-    Accepted when the registration converges, explains at least ``loop_min_overlap`` of the
-    source pixels, and moves the guess by less than ``loop_max_correction_m``.
+    ``start`` comes from the current pose estimates (proximity and local edges) or from a
+    place match. Accepted when the registration passes the fitness/RMSE check, explains at
+    least ``loop_min_overlap`` of the source pixels, and moves the start by less than
+    ``loop_max_correction_m``.
     """
-    guess = invert(target_pose) @ np.asarray(source_pose, dtype=np.float64)
+    guess = np.asarray(start, dtype=np.float64)
     reg = register(source, target, guess, cfg)
-    if not reg.ok or reg.overlap < cfg.loop_min_overlap:
+    if not reg.passes(cfg) or reg.overlap < cfg.loop_min_overlap:
         return None
     correction = float(np.linalg.norm(reg.transform[:3, 3] - guess[:3, 3]))
     if correction > cfg.loop_max_correction_m:

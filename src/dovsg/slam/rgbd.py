@@ -1,4 +1,4 @@
-"""RGBDFrame -> Open3D RGB-D images at the odometry's working resolution (lazy Open3D)."""
+"""RGBDFrame -> Open3D (tensor) RGB-D images at the odometry's working resolution (lazy Open3D)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,19 @@ class WorkingImage:
     """One frame prepared for Open3D odometry."""
 
     image: Any
-    """``open3d.geometry.RGBDImage`` (intensity in [0, 1], depth in metres)."""
+    """``open3d.t.geometry.RGBDImage`` (colour float32 in [0, 1], depth float32 metres);
+    None once the pixels were dropped."""
     intrinsics: Intrinsics
     valid_pixels: int
+
+    @property
+    def camera_matrix(self) -> Any:
+        """(3, 3) float64 ``open3d.core.Tensor`` of the working intrinsics."""
+        import open3d.core as o3c
+
+        i = self.intrinsics
+        k = np.array([[i.fx, 0.0, i.cx], [0.0, i.fy, i.cy], [0.0, 0.0, 1.0]])
+        return o3c.Tensor(k, o3c.float64)
 
 
 def working_intrinsics(intr: Intrinsics, scale: float) -> Intrinsics:
@@ -28,14 +38,6 @@ def working_intrinsics(intr: Intrinsics, scale: float) -> Intrinsics:
     if scale == 1:
         return intr
     return intr.scaled(max(1, round(intr.width * scale)), max(1, round(intr.height * scale)))
-
-
-def pinhole(intr: Intrinsics) -> Any:
-    import open3d as o3d
-
-    return o3d.camera.PinholeCameraIntrinsic(
-        intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy
-    )
 
 
 def resample(
@@ -55,14 +57,18 @@ def resample(
 
 def prepare(frame: RGBDFrame, scale: float, depth_min: float, depth_max: float) -> WorkingImage:
     import open3d as o3d
+    import open3d.core as o3c
 
     intr = working_intrinsics(frame.intrinsics, scale)
     rgb, depth = resample(frame.rgb, filter_depth(frame.depth, depth_min, depth_max), intr)
-    image = o3d.geometry.RGBDImage.create_from_color_and_depth(
-        o3d.geometry.Image(np.ascontiguousarray(rgb)),
-        o3d.geometry.Image(np.ascontiguousarray(depth, dtype=np.float32)),
-        depth_scale=1.0,
-        depth_trunc=depth_max,
-        convert_rgb_to_intensity=True,
+    colour = np.ascontiguousarray(rgb, dtype=np.float32) / np.float32(255.0)
+    image = o3d.t.geometry.RGBDImage(
+        o3d.t.geometry.Image(o3c.Tensor(colour)),
+        o3d.t.geometry.Image(o3c.Tensor(np.ascontiguousarray(depth[..., None], np.float32))),
     )
     return WorkingImage(image, intr, int(np.count_nonzero(depth)))
+
+
+def drop_pixels(image: WorkingImage) -> WorkingImage:
+    """The same frame without its pixels (for frames that are never registered against)."""
+    return WorkingImage(None, image.intrinsics, image.valid_pixels)
