@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from dovsg.config import Config
 from dovsg.demo import STAGES, DemoOptions, run_demo
 
@@ -17,8 +19,11 @@ class Recorder:
         self.events.append(("end", index, total))
 
 
+@pytest.mark.slow
 def test_demo_end_to_end_on_a_small_room(tmp_path):
-    opts = DemoOptions(frames=24, width=320, height=240, keyframe_stride=2, execute=False)
+    opts = DemoOptions(
+        frames=24, width=320, height=240, keyframe_stride=2, execute=False, trial_draws=1
+    )
     listener = Recorder()
     path, report = run_demo(Config(), tmp_path / "runs", opts, listener)
     # progress: every stage began and ended, in order
@@ -59,4 +64,23 @@ def test_demo_end_to_end_on_a_small_room(tmp_path):
     assert run["status"] == "partial"
     assert set(STAGES) <= set(run["timings_s"])
     assert {"cores", "load_avg", "python", "dovsg_version", "git"} <= set(doc["machine"])
-    assert json.loads((path / "config.json").read_text()) == Config().to_dict()
+    cfg = json.loads((path / "config.json").read_text())
+    assert cfg["robot"]["observation_width"] == 320 and cfg["robot"]["observation_height"] == 240
+    assert {k: v for k, v in cfg.items() if k != "robot"} == {
+        k: v for k, v in Config().to_dict().items() if k != "robot"
+    }
+
+
+def test_names_by_class_tells_colour_qualified_names():
+    from dovsg.demo.scenario import names_by_class
+
+    def trial(*pairs):
+        return {
+            "tasks": [
+                {"object_label": label, "instruction": f"Move the {name} to the shelf."}
+                for label, name in pairs
+            ]
+        }
+
+    assert names_by_class(trial(("cup", "cup"), ("apple", "apple")))
+    assert not names_by_class(trial(("cup", "cup"), ("pepper", "green pepper")))

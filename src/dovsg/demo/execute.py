@@ -23,6 +23,7 @@ from dovsg.config import Config
 from dovsg.demo.scenario import Scenario, read_json
 
 log = logging.getLogger(__name__)
+SETTLE_STEPS = 240  # before judging a place (dovsg.eval.criteria, api-exec.md)
 
 
 @dataclass
@@ -84,6 +85,7 @@ def execute_instruction(
             memory, tracked, scenario.trial["instruction"], cfg, work, profile=profile
         )
         t_run = time.perf_counter()
+        world.settle(SETTLE_STEPS)  # the criteria judge objects at rest
         key = {i.gt_id: i.key for i in world.instances}
         verdicts: list[bool | None] = []
         criteria = []
@@ -160,7 +162,7 @@ def observe_task1(scenario: Scenario, memory: Path, cfg: Config, why: str) -> Ex
         mode="scripted",
         note=(
             f"{why}; instead the robot's observations at the stops of task 1 updated the "
-            f"memory (v{result.version_from} -> v{result.version_to}); the tasks were not run"
+            f"memory (v{result.version_from} -> v{result.version_to})"
         ),
         stops_xy=stops,
         error=f"tasks not executed: {why}",

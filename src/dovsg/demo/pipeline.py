@@ -45,8 +45,12 @@ class DemoOptions:
     height: int = 240
     keyframe_stride: int | None = None  # None: scan.keyframe_stride
     second_change: str = "minor"
+    trial_draws: int = 4  # see dovsg.demo.scenario.TRIAL_DRAWS
     execute: bool = True  # False: skip the executor, observe task 1's stops directly
     recording: bool = True
+    # the robot's observation images when the config leaves them at the description's size
+    # (ours: 320 x 240 makes each memory update about 4x cheaper, see api-exec.md)
+    observation_size: tuple[int, int] = (320, 240)
 
 
 class StageListener(Protocol):
@@ -111,7 +115,7 @@ def run_demo(
     from dovsg.sim.scan import scan_room
 
     opt = options or DemoOptions()
-    cfg = config
+    cfg = demo_config(config, opt)
     rec = RunRecorder("demo", cfg, runs_dir=runs_dir)
     stages = Stages(rec, listener or LogListener())
     sim_dir, mem_dir = rec.path / "sim", rec.path / "memory"
@@ -153,7 +157,10 @@ def run_demo(
 
     scenario: Scenario | None = None
     with stages.run("scenario", "scene changes before task 1 (positional + second)", fatal=False):
-        scenario = make_scenario(sim_dir, cfg, opt.seed, rec.path / "change", opt.second_change)
+        labels = {o.label for o in MemoryStore(mem_dir).load(1, keyframes=False).objects}
+        scenario = make_scenario(
+            sim_dir, cfg, opt.seed, rec.path / "change", opt.second_change, labels, opt.trial_draws
+        )
         doc["instruction"] = scenario.trial["instruction"]
         doc["changes"]["applied"] = [_applied_row(e) for e in scenario.applied]
 
@@ -164,9 +171,10 @@ def run_demo(
         execution = _execute(scenario, mem_dir, rec.path, cfg, opt)
         if execution.mode == "scripted":
             execution = observe_task1(scenario, mem_dir, cfg, execution.note)
-        elif execution.error and MemoryStore(mem_dir).latest() == 1:
+        elif MemoryStore(mem_dir).latest() == 1:
             # the executor stopped before any update: still show the change detection
-            seen = observe_task1(scenario, mem_dir, cfg, execution.error)
+            why = execution.error or "the executor stopped before its first observation"
+            seen = observe_task1(scenario, mem_dir, cfg, why)
             execution.stops_xy = execution.stops_xy or seen.stops_xy
             execution.note += "; " + seen.note
     doc["execution"] = execution.summary()
@@ -185,8 +193,11 @@ def run_demo(
     doc["changes"]["detected"] = detected_changes(reports)
     with stages.run("changes", "scoring the detected changes against the applied", fatal=False):
         if scenario is not None and len(history) > 1:
+            folders = _observed_folders(rec.path / "robot")
+            if any(str(scenario.observations) in h.message for h in history):
+                folders += [p for p in sorted(scenario.observations.iterdir()) if p.is_dir()]
             doc["changes"]["score"] = _score_changes(
-                reader, indices, scenario, store, [r for r in reports if r], cfg
+                reader, indices, scenario, folders, store, [r for r in reports if r], cfg
             )
     changed = {d["object"] for d in doc["changes"]["detected"]}
     with stages.run("pictures", "pictures: top view, changes, scene graphs", fatal=False):
@@ -203,6 +214,16 @@ def run_demo(
         write_report(rec.path, doc)
     rec.finish(status=doc["status"], extra={"report": "report.md"})
     return rec.path, doc
+
+
+def demo_config(config: Config, opt: DemoOptions) -> Config:
+    """``config`` with the demo's observation size where the config leaves it open."""
+    rc = config.robot
+    if rc.observation_width or rc.observation_height:
+        return config
+    cfg = Config.from_dict(config.to_dict())
+    cfg.robot.observation_width, cfg.robot.observation_height = opt.observation_size
+    return cfg
 
 
 def _execute(scenario: Any, mem_dir: Path, run: Path, cfg: Config, opt: DemoOptions) -> Any:
@@ -243,22 +264,31 @@ def _version_row(h: Any) -> dict[str, Any]:
     }
 
 
+def _observed_folders(robot_dir: Path) -> list[Path]:
+    """The executor's observation folders (each a scan folder with ground-truth masks)."""
+    if not robot_dir.is_dir():
+        return []
+    return [p for p in sorted(robot_dir.glob("obs_*")) if (p / "scan.json").is_file()]
+
+
 def _score_changes(
     reader: Any,
     indices: list[int],
     scenario: Any,
+    observed: list[Path],
     store: Any,
     reports: list[dict[str, Any]],
     cfg: Config,
 ) -> dict[str, Any]:
-    """Detected / missed / false as ``dovsg bench changes`` counts them (over all updates)."""
+    """Detected / missed / false as ``dovsg bench changes`` counts them (over all updates);
+    the objects after are matched to the instances the ``observed`` folders saw."""
     from dovsg.eval.change_detection import match_objects, score_update
     from dovsg.io import open_dataset
 
     size = cfg.voxel.size_m
     before = _truth(reader, indices, size)
     after: dict[str, Any] = {}
-    for obs in sorted(p for p in scenario.observations.iterdir() if p.is_dir()):
+    for obs in observed:
         r = open_dataset(obs)
         for name, vs in _truth(r, range(len(r)), size).items():
             after[name] = vs if name not in after else after[name].union(vs)

@@ -23,6 +23,11 @@ from dovsg.errors import DatasetError
 from dovsg.fsutil import atomic_write_json
 
 NEAR_TASK_M = 1.5  # ours: candidates for the second change stand this close to a task-1 place
+# ours: a trial names an object by colour + class when its class repeats (the oracle back end
+# has no colour features to ground that with), may pick an object wider than the gripper or
+# one the scan saw too little to map; the demo prefers, over up to this many draws, a trial
+# without any of these
+TRIAL_DRAWS = 4
 
 
 @dataclass(frozen=True)
@@ -48,14 +53,54 @@ def read_json(path: Path) -> Any:
         raise DatasetError(path, f"unreadable ({exc})") from None
 
 
+def names_by_class(trial: dict[str, Any]) -> bool:
+    """Does the instruction name both task objects by their class alone?"""
+    return all(f"the {t['object_label']} to" in t["instruction"].lower() for t in trial["tasks"])
+
+
+def graspable(trial_dir: Path, trial: dict[str, Any], cfg: Config) -> bool:
+    """Are both task objects narrower (their footprint's smaller side) than the gripper's
+    opening less the finger clearance on both sides?"""
+    from dovsg.robot.description import load_description
+    from dovsg.sim.scan import load_world
+    from dovsg.sim.world import SimWorld
+
+    opening = load_description(cfg.robot.description or None).gripper_width_m
+    room = opening - 2 * cfg.manipulation.finger_clearance_m
+    with SimWorld(load_world(trial_dir / "change" / "world.json")) as world:
+        by_gt = {i.gt_id: i for i in world.instances}
+        for task in trial["tasks"]:
+            lo, hi = world.aabb(by_gt[task["object"]])
+            if float(np.min(hi[:2] - lo[:2])) >= room:
+                return False
+    return True
+
+
 def make_scenario(
-    run: Path, cfg: Config, seed: int, out: Path, second_level: str = "minor"
+    run: Path,
+    cfg: Config,
+    seed: int,
+    out: Path,
+    second_level: str = "minor",
+    known_labels: set[str] | None = None,
+    draws: int = TRIAL_DRAWS,
 ) -> Scenario:
-    """The positional trial of ``run`` (a simulator scan) plus a second change, under ``out``."""
+    """The positional trial of ``run`` (a simulator scan) plus a second change, under ``out``.
+
+    ``known_labels`` (the first memory's labels): prefer a trial whose objects and
+    destinations the memory holds (a robot is asked about what it has mapped).
+    """
     from dovsg.sim.trials import generate_trials
 
-    trial_path = generate_trials(run, "positional", 1, seed, cfg)[0]
-    trial = read_json(trial_path)
+    for k in range(max(1, draws)):
+        trial_path = generate_trials(run, "positional", 1, seed + k, cfg)[0]
+        trial = read_json(trial_path)
+        known = known_labels is None or all(
+            t["object_label"] in known_labels and t["destination_label"] in known_labels
+            for t in trial["tasks"]
+        )
+        if known and names_by_class(trial) and graspable(trial_path.parent, trial, cfg):
+            break
     first = read_json(trial_path.parent / "change" / "change.json")
     second, stops = _second_change(run, trial_path.parent, trial, cfg, seed, out, second_level)
     entries = first + second
@@ -146,4 +191,4 @@ def _second_change(
     )
 
 
-__all__ = ["Scenario", "make_scenario", "read_json"]
+__all__ = ["Scenario", "graspable", "make_scenario", "names_by_class", "read_json"]
