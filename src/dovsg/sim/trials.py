@@ -20,7 +20,7 @@ oracle grid of the changed world, with the robot's height profile.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,23 +115,35 @@ def _plan(a: str, b: str, x: str, c: str) -> dict[str, Any]:
 
 
 class _Reach:
-    """Which start cells reach a goal near a box (navigation benchmark's oracle grid)."""
+    """Which start cells reach a goal near a box: on the grid of ``voxels`` (a map's, as the
+    executor plans on it) or of the navigation benchmark's oracle voxels."""
 
-    def __init__(self, world: SimWorld, cfg: Config) -> None:
+    def __init__(self, world: SimWorld, cfg: Config, voxels: Sequence[Any] | None = None) -> None:
         from dovsg.navigation import build_grid, layered_traversable, split_profile
         from dovsg.navigation.bench import START_CLEARANCE_M, height_profile, oracle_voxels
         from dovsg.sim.sim_robot import SimRobot
 
         nav = cfg.navigation
-        voxels = oracle_voxels(world, cfg)
+        voxels = list(oracle_voxels(world, cfg) if voxels is None else voxels)
         self.grid = build_grid(voxels, nav)
         self.starts = self.grid.traversable(START_CLEARANCE_M)
         cells = np.argwhere(self.starts)
         self.ok = bool(len(cells))
         if not self.ok:
             return
-        s0 = self.grid.centre_of(cells[0])
-        probe = SimRobot(world, cfg=cfg, start=(float(s0[0]), float(s0[1]), 0.0))
+        from dovsg.robot.protocol import RobotError
+
+        probe = None
+        for cell in cells[:: max(1, len(cells) // 40)]:  # a free pose in the true world
+            s0 = self.grid.centre_of(cell)
+            try:
+                probe = SimRobot(world, cfg=cfg, start=(float(s0[0]), float(s0[1]), 0.0))
+                break
+            except RobotError:
+                continue
+        if probe is None:
+            self.ok = False
+            return
         try:
             profile = height_profile(probe, cfg)
             self.opening = probe.description.gripper_width_m
@@ -171,8 +183,17 @@ class _Reach:
         return np.argwhere(self.starts & np.isin(self._labels, sorted(comps)))
 
     def graspable(self, world: SimWorld, inst: Instance) -> bool:
-        lo, hi = world.aabb(inst)
-        return float(np.min(hi[:2] - lo[:2])) < self.opening - GRASP_MARGIN_M
+        """The object's narrow side (in its own frame for primitives; a rotated box's world
+        AABB overstates it) fits the open gripper."""
+        spec = world.spec.object_by_key(inst.key)
+        if spec.shape == "box":
+            width = 2 * min(spec.size[0], spec.size[1])
+        elif spec.shape in ("cylinder", "capsule", "sphere"):
+            width = 2 * spec.size[0]
+        else:
+            lo, hi = world.aabb(inst)
+            width = float(np.min(hi[:2] - lo[:2]))
+        return width < self.opening - GRASP_MARGIN_M
 
 
 def _combinations(
@@ -222,13 +243,15 @@ _REACH: dict[str, _Reach] = {}
 REJECTIONS: Counter[str] = Counter()  # why draws were regenerated (for error messages)
 
 
-def _reach_of(run: Path, world: SimWorld, cfg: Config) -> _Reach:
+def _reach_of(
+    run: Path, world: SimWorld, cfg: Config, voxels: Sequence[Any] | None = None
+) -> _Reach:
     """One reachability grid per run (ours, for speed: it takes ~10 s). It is built on the
     world before the change; changes move small objects, which barely alter the floor plan,
     and the targets' own boxes are taken from the changed world."""
-    key = str(Path(run).resolve())
+    key = f"{Path(run).resolve()}:{'oracle' if voxels is None else id(voxels)}"
     if key not in _REACH:
-        _REACH[key] = _Reach(world, cfg)
+        _REACH[key] = _Reach(world, cfg, voxels)
     return _REACH[key]
 
 
@@ -248,11 +271,14 @@ def _try_trial(
     executable: bool = False,
     accept: TrialFilter | None = None,
     known: Callable[[str], bool] | None = None,
+    nav_voxels: Sequence[Any] | None = None,
 ) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
         initial_names = instruction_names(world)
-        reach = _reach_of(run, world, cfg) if executable else None  # the unchanged world's
+        reach = (
+            _reach_of(run, world, cfg, nav_voxels) if executable else None
+        )  # the unchanged world's
         ctx.nameable = lambda i: (
             i.gt_id in initial_names
             and (reach is None or reach.graspable(world, i))
@@ -407,6 +433,7 @@ def generate_trials(
     first: int = 0,
     accept: TrialFilter | None = None,
     known: Callable[[str], bool] | None = None,
+    nav_voxels: Sequence[Any] | None = None,
 ) -> list[Path]:
     """Write ``count`` trials of ``level`` under ``RUN/<folder>``; returns the trial files.
 
@@ -415,7 +442,9 @@ def generate_trials(
     carry a ``start`` base pose). ``accept`` (executable trials only) sees
     ``{"objects": [a, b, x, c] gt ids, "names": [...]}`` before the visibility renders and may
     reject a draw. ``known(gt_id)`` limits the objects and destinations the tasks (and the
-    change, except an Appearance) may use, e.g. to those the initial map holds."""
+    change, except an Appearance) may use, e.g. to those the initial map holds.
+    ``nav_voxels``: judge reachability on these voxels' grid (the map the robot will plan on)
+    instead of the oracle grid (keep the same list object between calls: it keys a cache)."""
     run = Path(run)
     if level not in LEVELS:
         raise SimError(f"unknown change level {level!r} (known: {', '.join(LEVELS)})")
@@ -424,7 +453,15 @@ def generate_trials(
         out = run / folder / f"{level}-{k}"
         for attempt in range(cfg.sim.trial_attempts):
             trial = _try_trial(
-                run, level, seed * 1000 + k * 50 + attempt, cfg, out, executable, accept, known
+                run,
+                level,
+                seed * 1000 + k * 50 + attempt,
+                cfg,
+                out,
+                executable,
+                accept,
+                known,
+                nav_voxels,
             )
             if trial is not None:
                 trial["attempts"] = attempt + 1

@@ -27,6 +27,7 @@ from dovsg.eval.longterm.methods import (
 )
 from dovsg.eval.longterm.trialset import Paths, ScanOptions, TrialKey, read_trial
 from dovsg.eval.longterm.updater import LocalUpdater, PoseOnly
+from dovsg.robot.base_motion import matrix_to_pose
 
 SCHEMA = "dovsg.longterm_episode"
 
@@ -99,7 +100,6 @@ def run_episode(
     from dovsg.robot.task import run_task
     from dovsg.sim.gt_graph import ground_truth_graph
     from dovsg.sim.scan import load_world
-    from dovsg.sim.sim_robot import SimRobot
     from dovsg.sim.world import SimWorld
 
     t_all = time.perf_counter()
@@ -141,8 +141,8 @@ def run_episode(
     tasks: list[dict[str, Any]] = []
     with SimWorld(load_world(trial_dir / "change" / "world.json")) as world:
         by_gt = {i.gt_id: i for i in world.instances}
-        x, y, yaw = trial["start"]
-        robot = SimRobot(world, cfg=cfg, start=(x, y, yaw), seed=seed)
+        robot = _place_robot(world, initial, trial["start"], cfg, seed)
+        log["start_used"] = [round(float(v), 4) for v in matrix_to_pose(robot.true_base_pose())]
         try:
             profile = height_profile(robot, cfg)
             memory: Any
@@ -239,6 +239,30 @@ def run_episode(
     log["objects_end"] = len(end_objects)
     log["wall_s"] = round(time.perf_counter() - t_all, 2)
     return log
+
+
+def _place_robot(world: Any, initial: Any, start: list[float], cfg: Config, seed: int) -> Any:
+    """The robot at the trial's start, moved to the nearest cell the initial map's grid finds
+    free (the trial's start comes from the simulator's oracle grid, which also covers floor
+    the map never saw; outside the map's grid the planner refuses to start). The same for every
+    method: the initial map is shared."""
+    from dovsg.navigation import build_grid
+    from dovsg.navigation.bench import START_CLEARANCE_M
+    from dovsg.robot.protocol import RobotError
+    from dovsg.sim.sim_robot import SimRobot
+
+    grid = build_grid([o.voxels for o in initial.objects], cfg.navigation)
+    cells = np.argwhere(grid.traversable(START_CLEARANCE_M))
+    xy = grid.centre_of(cells) if len(cells) else np.zeros((0, 2))
+    order = np.argsort(np.linalg.norm(xy - np.asarray(start[:2]), axis=1))[:50]
+    for i in order:
+        try:
+            return SimRobot(
+                world, cfg=cfg, start=(float(xy[i, 0]), float(xy[i, 1]), start[2]), seed=seed
+            )
+        except RobotError:
+            continue
+    return SimRobot(world, cfg=cfg, start=(start[0], start[1], start[2]), seed=seed)
 
 
 def _judge_task(

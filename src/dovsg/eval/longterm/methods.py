@@ -140,9 +140,11 @@ def rebuild_memory(
     from dovsg.io import open_dataset
 
     done = out / "rebuild.json"
+    trial_seed = json.loads((trial_dir / "trial.json").read_text(encoding="utf-8"))["seed"]
     if done.is_file():
         info: dict[str, Any] = json.loads(done.read_text(encoding="utf-8"))
-        return info
+        if info.get("trial_seed") == trial_seed:  # the rebuild of this very trial draw
+            return info
     if out.exists():
         shutil.rmtree(out)  # a killed rebuild
     scan_dir = out / "scan"
@@ -157,6 +159,7 @@ def rebuild_memory(
         "update_s": round(time.perf_counter() - t0, 3),
         "objects": summary["objects"],
         "frames": summary["frames"],
+        "trial_seed": trial_seed,
     }
     atomic_write_json(done, info)
     return info

@@ -66,14 +66,11 @@ def _room_job(
     t0 = time.perf_counter()
     info = prepare_room(paths, room, seed, cfg, ScanOptions(**scan_d))
     missing: dict[str, str] = {}
-    for lv in levels:
-        for k in range(trials):  # one at a time: a level that runs dry keeps what it has
-            try:
-                ensure_trials(paths, room, seed, lv, k + 1, cfg)
-            except DovsgError as exc:
-                for j in range(k, trials):
-                    missing[TrialKey(j, room, seed, lv).id] = str(exc)[:300]
-                break
+    for lv in levels:  # trials 0 .. trials-1 of each level (the earlier ones are on disk)
+        try:
+            ensure_trials(paths, room, seed, lv, trials, cfg)
+        except DovsgError as exc:
+            missing[TrialKey(trials - 1, room, seed, lv).id] = str(exc)[:300]
     info["missing_trials"] = missing
     info["wall_s"] = round(time.perf_counter() - t0, 2)
     return info
@@ -170,7 +167,6 @@ def run_longterm(
     deadline = None if budget_minutes is None else t_start + 60.0 * budget_minutes
     cfg_d, scan_d = cfg.to_dict(), asdict(scan)
     keys = trial_keys(rooms, levels, trials, seed)
-    rooms_info: list[dict[str, Any]] = []
     logs: list[dict[str, Any]] = []
     reused = 0
     todo: list[tuple[TrialKey, str]] = []
@@ -191,56 +187,80 @@ def run_longterm(
 
     skipped = 0
     skipped_no_trial = 0
+    rooms_info: list[dict[str, Any]] = []
+    failed_rooms: dict[str, str] = {}
+    # preparation jobs: (room, k) = the room's scan + map (k = 0) and its trials with index k;
+    # they run in that order, and an episode starts as soon as its (room, k) is ready
+    prep = [(k, r) for k in range(trials) for r in sorted({q[0].room for q in todo})]
+    prep = [(k, r) for k, r in prep if any(q[0].room == r and q[0].index >= k for q in todo)]
+    ready: set[tuple[str, int]] = set()
+    busy_rooms: set[str] = set()
+    queue = list(todo)
     ctx = get_context("spawn")
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
-        need_rooms = [] if out_of_time() else sorted({k.room for k, _ in todo})
-        room_jobs = {
-            pool.submit(_room_job, str(paths.work), r, seed, list(levels), trials, cfg_d, scan_d): r
-            for r in need_rooms
-        }
-        ready: set[str] = set()
-        failed_rooms: dict[str, str] = {}
+        preps: dict[Future[dict[str, Any]], tuple[int, str]] = {}
         running: dict[Future[dict[str, Any]], tuple[TrialKey, str]] = {}
-        queue = list(todo)
-        while room_jobs or running or queue:
-            # start episodes whose room is ready, keeping every worker busy
-            while queue and len(running) + len(room_jobs) < workers * 2 and not out_of_time():
-                nxt = next((q for q in queue if q[0].room in ready), None)
-                if nxt is None:
-                    break
-                queue.remove(nxt)
-                key, m = nxt
-                fut = pool.submit(
-                    _episode_job, str(paths.work), key.id, m, cfg_d, scan_d, localisation
+        while True:
+            # fill free workers: episodes first, then the next preparation step of a room
+            while len(running) + len(preps) < workers and not out_of_time():
+                nxt = next((q for q in queue if (q[0].room, q[0].index) in ready), None)
+                if nxt is not None:
+                    queue.remove(nxt)
+                    key, m = nxt
+                    fut = pool.submit(
+                        _episode_job, str(paths.work), key.id, m, cfg_d, scan_d, localisation
+                    )
+                    running[fut] = nxt
+                    continue
+                step = next(
+                    (
+                        (k, r)
+                        for k, r in prep
+                        if r not in busy_rooms
+                        and r not in failed_rooms
+                        and (k == 0 or (r, k - 1) in ready)
+                    ),
+                    None,
                 )
-                running[fut] = nxt
-            if out_of_time() and queue:
+                if step is None:
+                    break
+                prep.remove(step)
+                k, r = step
+                busy_rooms.add(r)
+                fut = pool.submit(
+                    _room_job, str(paths.work), r, seed, list(levels), k + 1, cfg_d, scan_d
+                )
+                preps[fut] = step
+            if out_of_time() and (queue or prep):
+                if queue:
+                    progress(f"budget reached: {len(queue)} episodes not started")
                 skipped += len(queue)
-                progress(f"budget reached: {len(queue)} episodes not started")
                 queue.clear()
-            if not room_jobs and not running:
+                prep.clear()
+            if not preps and not running:
                 if queue:  # their rooms failed
                     skipped += len(queue)
                     queue.clear()
                 break
-            done, _ = wait([*room_jobs, *running], return_when=FIRST_COMPLETED, timeout=30)
+            done, _ = wait([*preps, *running], return_when=FIRST_COMPLETED, timeout=30)
             for fut in done:
-                if fut in room_jobs:
-                    r = room_jobs.pop(fut)
+                if fut in preps:
+                    k, r = preps.pop(fut)
+                    busy_rooms.discard(r)
                     try:
                         info = fut.result()
-                        rooms_info.append(info)
-                        ready.add(r)
-                        progress(f"room {r} ready: {info}")
-                        gone = [q for q in queue if q[0].id in info["missing_trials"]]
-                        skipped_no_trial += len(gone)
-                        queue = [q for q in queue if q[0].id not in info["missing_trials"]]
                     except Exception as exc:
                         failed_rooms[r] = f"{type(exc).__name__}: {exc}"
                         progress(f"room {r} failed: {failed_rooms[r]}")
-                        gone = [q for q in queue if q[0].room == r]
-                        skipped += len(gone)
+                        skipped += sum(1 for q in queue if q[0].room == r)
                         queue = [q for q in queue if q[0].room != r]
+                        continue
+                    rooms_info.append({**info, "trial_index": k})
+                    ready.add((r, k))
+                    progress(f"room {r} trials {k} ready: {info}")
+                    gone = [q for q in queue if q[0].id in info["missing_trials"]]
+                    skipped_no_trial += len(gone)
+                    queue = [q for q in queue if q[0].id not in info["missing_trials"]]
                     continue
                 key, m = running.pop(fut)
                 try:

@@ -27,7 +27,7 @@ from dovsg.errors import DovsgError
 
 ROOMS = ("kitchen", "living_room", "office", "bedroom")
 LEVELS = ("minor", "appearance", "positional")
-TRIAL_FOLDER = "lt-trials"
+TRIAL_FOLDER = "lt-trials"  # executable trials, reachability on the initial map's grid
 
 
 class LongtermError(DovsgError):
@@ -172,6 +172,19 @@ def known_in_map(memory: Path, run: Path) -> Callable[[str], bool]:
     return known
 
 
+_VOXELS: dict[str, list[Any]] = {}
+
+
+def _map_voxels(memory: Path) -> list[Any]:
+    """The initial map's voxel sets (one list per memory: it keys the trials' reach cache)."""
+    from dovsg.memory import load_memory
+
+    key = str(Path(memory).resolve())
+    if key not in _VOXELS:
+        _VOXELS[key] = [o.voxels for o in load_memory(memory, 1, keyframes=False).objects]
+    return _VOXELS[key]
+
+
 def ensure_trials(
     paths: Paths, room: str, seed: int, level: str, count: int, cfg: Config
 ) -> list[Path]:
@@ -181,6 +194,7 @@ def ensure_trials(
     room_id = f"{room}-s{seed}"
     run = paths.run(room_id)
     known = known_in_map(paths.memory(room_id), run)
+    voxels = _map_voxels(paths.memory(room_id))
     out = []
     for k in range(count):
         trial = run / TRIAL_FOLDER / f"{level}-{k}" / "trial.json"
@@ -195,6 +209,7 @@ def ensure_trials(
                 folder=TRIAL_FOLDER,
                 first=k,
                 known=known,
+                nav_voxels=voxels,
             )
         out.append(trial)
     return out
