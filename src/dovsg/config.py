@@ -349,6 +349,11 @@ class RelocConfig:
     pnp_reprojection_px: float = param(4.0, "ours", "RANSAC inlier threshold at 640x480")
     pnp_iterations: int = param(500, "ours")
     icp_keyframes: int = param(3, "ours", "keyframes whose points form the ICP target")
+    icp_keyframe_choice: str = param(
+        "inliers",
+        "ours: issue 8",
+        "ICP target keyframes: most PnP inliers | coverage (greedy, most of the view covered)",
+    )
     icp_query_pixel_stride: int = param(
         0, "ours", "subsample query depth before voxelising; 0: pixel footprint <= finest voxel"
     )

@@ -5,6 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dovsg.config import RelocConfig
 from dovsg.geometry.transforms import invert, make_pose
 from dovsg.slam.reloc import FailureReason, FeatureRelocaliser, KeyframeDatabase, RelocResult
 from dovsg.types import Intrinsics, RGBDFrame
@@ -134,3 +135,17 @@ def test_a_place_the_map_never_saw_gets_no_pose(
         FailureReason.ICP_NOT_CONVERGED,
     )
     assert memory_digest(synthetic_db) == before
+
+
+def test_coverage_choice_prefers_keyframes_that_see_the_view(
+    synthetic_db: KeyframeDatabase, reloc_cfg: RelocConfig
+) -> None:
+    cfg = replace(reloc_cfg, icp_keyframe_choice="coverage", icp_keyframes=2)
+    reloc = FeatureRelocaliser(synthetic_db, cfg)
+    truth = query_poses(1)[0]  # halfway between keyframes 0 and 1 of a 12-keyframe orbit
+    view = rendered(truth).with_pose(None)
+    # keyframe 6 looks from the opposite side of the orbit: it covers less of the view than
+    # the two neighbours, so those are the two chosen although 6 is offered first
+    chosen = reloc.covering_keyframes([6, 0, 1], [view], truth)
+    assert sorted(chosen) == [0, 1]
+    assert_located(reloc.relocalise([view]), truth)

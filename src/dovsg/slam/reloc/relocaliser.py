@@ -148,6 +148,43 @@ class FeatureRelocaliser:
             keep[idx[(d > 0) & (np.abs(z[idx] - d) < margin)]] = True
         return keep
 
+    def covering_keyframes(
+        self, candidates: Sequence[int], views: Sequence[RGBDFrame], base_pose: Pose
+    ) -> list[int]:
+        """Greedy choice of ``icp_keyframes`` candidates that together see most of the views.
+
+        Consecutive keyframes of a scan repeat one another; ranked by inliers alone, the ICP
+        target can cover only part of the query. Each step takes the candidate adding the most
+        query cells (16 px squares) where its coarse points land near the measured depth.
+        """
+        cell, coarsest = 16, int(np.argmax(self.database.voxel_sizes_m))
+        margin = float(self.cfg.icp_visibility_margin_m)
+        covers = []
+        for kf in candidates:
+            xyz = self.database.cloud([kf], coarsest).xyz
+            seen: set[int] = set()
+            for k, view in enumerate(views):
+                uv, z, inside = project(xyz, view.intrinsics, base_pose @ camera_to_base(view))
+                idx = np.flatnonzero(inside)
+                w, h = view.intrinsics.width, view.intrinsics.height
+                u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, w - 1)
+                v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, h - 1)
+                d = np.asarray(view.depth)[v, u]
+                near = (d > 0) & (np.abs(z[idx] - d) < margin)
+                cells = (v[near] // cell) * (w // cell + 1) + u[near] // cell + k * 10**7
+                seen.update(np.unique(cells).tolist())
+            covers.append(seen)
+        chosen: list[int] = []
+        covered: set[int] = set()
+        for _ in range(min(int(self.cfg.icp_keyframes), len(candidates))):
+            gains = [len(c - covered) if i not in chosen else -1 for i, c in enumerate(covers)]
+            best = int(np.argmax(gains))
+            if gains[best] <= 0:
+                break
+            chosen.append(best)
+            covered |= covers[best]
+        return [int(candidates[i]) for i in chosen]
+
     # ---- the protocol -----------------------------------------------------------------
     def relocalise(self, views: Sequence[RGBDFrame], prior: Pose | None = None) -> RelocResult:
         t0 = time.perf_counter()
@@ -183,6 +220,8 @@ class FeatureRelocaliser:
             init, inliers = estimate.base_pose, estimate.inliers
             ranked = sorted(estimate.inlier_keyframes.items(), key=lambda kv: -kv[1])
             icp_kfs = [kf for kf, _ in ranked[: int(cfg.icp_keyframes)]]
+            if cfg.icp_keyframe_choice == "coverage" and ranked:
+                icp_kfs = self.covering_keyframes([kf for kf, _ in ranked], views, init)
             # a 3-D-only estimate may leave no keyframe with image inliers: use the retrieved
             icp_kfs = icp_kfs or keyframes[: int(cfg.icp_keyframes)]
         elif guess is not None:  # PnP found nothing: try the prior, ICP must then convince
