@@ -91,6 +91,8 @@ def bench_mapping(
     seed: int = typer.Option(0, help="Room generation seed."),
     speed_frames: int = typer.Option(12, help="640x480 frames timed per map size."),
     skip_quality: bool = typer.Option(False, help="Only the speed part."),
+    width: int = typer.Option(None, help="Scan image width (default sim.width)."),
+    height: int = typer.Option(None, help="Scan image height (default sim.height)."),
 ) -> None:
     """Map quality on simulated rooms (oracle) and per-frame speed at 10/100/1000 objects."""
     from dovsg.eval.benchio import bench_document, markdown_table, write_bench
@@ -106,6 +108,8 @@ def bench_mapping(
             frames,
             seed,
             progress=lambda m: err_console.print(m),
+            width=width,
+            height=height,
         )
         results.update(q)
     err_console.print("timing the back end at 10/100/1000 objects")

@@ -112,7 +112,11 @@ def quality(
     frames: int | None,
     seed: int,
     progress: Callable[[str], None] | None = None,
+    width: int | None = None,
+    height: int | None = None,
 ) -> dict[str, Any]:
+    """Scores per room and pooled; scans are made (or reused) at ``width`` x ``height``
+    (default ``sim.width`` x ``sim.height``)."""
     per_room: dict[str, MappingScores] = {}
     details: dict[str, Any] = {}
     sim_status = "ok"
@@ -125,12 +129,13 @@ def quality(
         with tempfile.TemporaryDirectory(prefix="dovsg-bench-mapping-") as tmp:
             base = scans_dir or Path(tmp)
             for room in rooms:
-                run = base / f"{room}-{seed}"
+                size = "" if width is None and height is None else f"-{width}x{height}"
+                run = base / f"{room}-{seed}{size}"
                 try:
                     if not (run / "scan.json").is_file():
                         if progress:
                             progress(f"scanning {room}")
-                        scan_room(room, seed, run, cfg, frames=frames)
+                        scan_room(room, seed, run, cfg, frames=frames, width=width, height=height)
                     if progress:
                         progress(f"mapping {room}")
                     scores, extra = score_scan(run, cfg)
