@@ -58,8 +58,8 @@ def names_by_class(trial: dict[str, Any]) -> bool:
     return all(f"the {t['object_label']} to" in t["instruction"].lower() for t in trial["tasks"])
 
 
-def graspable(trial_dir: Path, trial: dict[str, Any], cfg: Config) -> bool:
-    """Are both task objects narrower (their footprint's smaller side) than the gripper's
+def graspable(trial_dir: Path, trial: dict[str, Any], cfg: Config) -> list[bool]:
+    """Per task: is its object narrower (its footprint's smaller side) than the gripper's
     opening less the finger clearance on both sides?"""
     from dovsg.robot.description import load_description
     from dovsg.sim.scan import load_world
@@ -67,13 +67,36 @@ def graspable(trial_dir: Path, trial: dict[str, Any], cfg: Config) -> bool:
 
     opening = load_description(cfg.robot.description or None).gripper_width_m
     room = opening - 2 * cfg.manipulation.finger_clearance_m
+    out = []
     with SimWorld(load_world(trial_dir / "change" / "world.json")) as world:
         by_gt = {i.gt_id: i for i in world.instances}
         for task in trial["tasks"]:
             lo, hi = world.aabb(by_gt[task["object"]])
-            if float(np.min(hi[:2] - lo[:2])) >= room:
-                return False
-    return True
+            out.append(float(np.min(hi[:2] - lo[:2])) < room)
+    return out
+
+
+def trial_merit(
+    trial_dir: Path, trial: dict[str, Any], cfg: Config, known_labels: set[str] | None
+) -> tuple[int, ...]:
+    """What a draw gets right, most important first: the memory knows every object and
+    destination, the objects are named by class, task 1's object fits the gripper, task 2's."""
+    tasks = trial["tasks"]
+    known = known_labels is None or all(
+        t["object_label"] in known_labels and t["destination_label"] in known_labels for t in tasks
+    )
+    fits = graspable(trial_dir, trial, cfg)
+    return (int(known), int(names_by_class(trial)), int(fits[0]), int(fits[1]))
+
+
+def _keep(src: Path, dst: Path) -> Path:
+    """A copy of a trial folder (the next draw overwrites the trial's own folder)."""
+    import shutil
+
+    if dst.exists():
+        shutil.rmtree(dst)
+    shutil.copytree(src, dst)
+    return dst
 
 
 def make_scenario(
@@ -92,15 +115,18 @@ def make_scenario(
     """
     from dovsg.sim.trials import generate_trials
 
+    best: tuple[tuple[int, ...], Path] | None = None
     for k in range(max(1, draws)):
-        trial_path = generate_trials(run, "positional", 1, seed + k, cfg)[0]
-        trial = read_json(trial_path)
-        known = known_labels is None or all(
-            t["object_label"] in known_labels and t["destination_label"] in known_labels
-            for t in trial["tasks"]
-        )
-        if known and names_by_class(trial) and graspable(trial_path.parent, trial, cfg):
+        path = generate_trials(run, "positional", 1, seed + k, cfg)[0]
+        merit = trial_merit(path.parent, read_json(path), cfg, known_labels)
+        if best is None or merit > best[0]:
+            best = (merit, _keep(path.parent, path.parent.with_name(f"demo-draw-{k}")))
+        if all(merit):
             break
+    if best is None:
+        raise DatasetError(run, "no positional trial was drawn")
+    trial_path = best[1] / "trial.json"
+    trial = read_json(trial_path)
     first = read_json(trial_path.parent / "change" / "change.json")
     second, stops = _second_change(run, trial_path.parent, trial, cfg, seed, out, second_level)
     entries = first + second
@@ -191,4 +217,4 @@ def _second_change(
     )
 
 
-__all__ = ["Scenario", "graspable", "make_scenario", "names_by_class", "read_json"]
+__all__ = ["Scenario", "graspable", "make_scenario", "names_by_class", "read_json", "trial_merit"]
