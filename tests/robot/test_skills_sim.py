@@ -29,3 +29,30 @@ def test_pick_and_place_in_the_simulated_office(tmp_path: Path) -> None:
     subtasks = out["episode"]["subtasks"]
     assert [s["action"] for s in subtasks] == ["Go to", "Pick up", "Go to", "Place"]
     assert (out["nav"], out["pick"], out["place"]) == (True, True, True), subtasks
+    v = out["verdicts"]
+    assert v["nav"]["values"]["distance_m"] <= 0.6 and v["nav"]["values"]["yaw_error_deg"] <= 15
+    assert v["pick"]["values"]["clearance_m"] >= 0.08
+    assert v["place"]["values"]["target_contacts"] >= 1
+
+
+@pytest.mark.slow
+def test_the_chosen_kitchen_episode_runs_end_to_end(tmp_path: Path) -> None:
+    """Kitchen seed 2 as the benchmark chooses it (a lemon to the counter): the chooser and
+    the executor plan on the same grid, so the Go to's succeed; the grasp is top-down."""
+    pytest.importorskip("pybullet")
+    from dovsg.eval.skills import choose_episode, pick_place_episode
+    from dovsg.sim.scan import generate_settled
+    from dovsg.sim.sim_robot import SimRobot
+
+    cfg = Config()
+    with generate_settled("kitchen", 2, cfg) as world:
+        choice = choose_episode(world, cfg, np.random.default_rng(2))
+        assert choice is not None
+        start, obj, target = choice
+        robot = SimRobot(world, cfg=cfg, start=start, seed=2)
+        try:
+            out = pick_place_episode(world, robot, obj, target, cfg, tmp_path)
+        finally:
+            robot.remove()
+    assert (out["nav"], out["pick"], out["place"]) == (True, True, True), out["verdicts"]
+    assert out["verdicts"]["nav_target"]["ok"]

@@ -203,7 +203,7 @@ def choose_episode(
     world: Any, cfg: Config, rng: np.random.Generator, memory: Memory | None = None
 ) -> tuple[tuple[float, float, float], str, str] | None:
     """(start, object key, target key): an object the finger check accepts and a furniture
-    top, both with labels unique in the room, reachable from one random start **on the grid
+    top, both with labels unique in the memory, reachable from one random start **on the grid
     and points the executor will plan with** (``memory``; default the oracle memory)."""
     from dovsg.manipulation import GraspError, feasible_grasps
     from dovsg.navigation import build_grid, layered_traversable, split_profile
@@ -229,19 +229,20 @@ def choose_episode(
     drive_bands, _ = split_profile(profile, base_r)
     _, free = layered_traversable(voxels, drive_bands, nav, floor_xy=mem.floor_xy)
     _, turn_free = layered_traversable(voxels, profile, nav, floor_xy=mem.floor_xy)
-    # the phrases are the labels, so only labels that name one instance are unambiguous
+    # the phrases are the labels, so only labels that name one object *of the memory* are
+    # unambiguous (a mapped memory may miss an instance, the oracle one holds them all)
     counts: dict[str, int] = {}
-    for i in world.instances:
-        counts[i.label] = counts.get(i.label, 0) + 1
+    for o in mem.objects:
+        counts[o.label] = counts.get(o.label, 0) + 1
     surfaces = [
         i
         for i in world.instances
-        if i.category == "furniture" and i.label in SURFACES and counts[i.label] == 1
+        if i.category == "furniture" and i.label in SURFACES and counts.get(i.label) == 1
     ]
     reach = nav.max_goal_distance_m - 0.05  # leave room for the follower's final error
     for obj in _targets(world, rng, 50, 1.0):
         pts = _memory_points(mem, world, obj)
-        if counts[obj.label] != 1 or pts is None or len(pts) < 3:
+        if counts.get(obj.label) != 1 or pts is None or len(pts) < 3:
             continue
         try:
             feasible_grasps(pts, opening, cfg.manipulation)

@@ -333,14 +333,24 @@ class Executor:
             return Attempt(False, str(exc), target.id)
         home = self.robot.arm_joints()
         res = self.robot.move_arm_pose(drop)
+        detail: dict[str, Any] = {}
+        step = self.cfg.executor.reach_step_m
+        if not res.ok and step > 0 and _out_of_reach(res.reason):
+            # out of the arm's reach: step the base towards the drop point, recompute, retry
+            where = (self.robot.base_pose() @ np.append(drop[:3, 3], 1.0))[:3]
+            detail["stepped_closer_m"] = self._step_towards(where, step)
+            try:
+                drop = place_pose(self._to_base(target.points), yaw, mc)
+            except GraspError as exc:
+                return Attempt(False, str(exc), target.id, detail)
+            res = self.robot.move_arm_pose(drop)
         if not res.ok:
-            return Attempt(False, f"drop pose: {res.reason}", target.id)
+            return Attempt(False, f"drop pose: {res.reason}", target.id, detail)
         release_world = self.robot.base_pose() @ self.robot.tcp_pose()
         self.robot.open_gripper()
         self._tell("released", target)
         self.robot.move_arm_joints(home)
         ok = not self.robot.is_holding()
-        detail: dict[str, Any] = {}
         if ok and self._grasp_world is not None:
             # the object moved as the gripper did between the grasp and the release
             self._moved = release_world @ np.linalg.inv(self._grasp_world)
