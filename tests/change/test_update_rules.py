@@ -73,3 +73,20 @@ def test_resighted_object_folds_into_the_same_kind_not_another() -> None:
     assert "o3" not in objects and objects["o1"].n_detections == 2
     assert not absorb_resighted(objects, "o4", existing, cfg)
     assert "o4" in objects
+
+
+def test_stored_objects_merged_by_the_mapper_come_back() -> None:
+    from dovsg.change.update import restore_merged
+
+    spoon = _obj("o1", "spoon", _box((0.5, 0.5, 0.75), (0.6, 0.52, 0.77)))
+    table = _obj("o2", "table", _box((0, 0, 0.7), (1, 1, 0.72)))
+    survivors = ObjectMap()
+    for o in (spoon, table):
+        survivors.add(o)
+    after = ObjectMap()  # the mapper merged the spoon into the table
+    after.add(_obj("o2", "table", table.voxels.union(spoon.voxels)))
+    after.add(_obj("o3", "spoon", spoon.voxels.select(np.arange(5))))  # made of its voxels only
+    assert restore_merged(after, {"o1", "o2"}, survivors) == ["o1"]
+    assert len(after["o1"].voxels) == len(spoon.voxels)
+    assert len(after["o2"].voxels) == len(table.voxels)
+    assert "o3" not in after

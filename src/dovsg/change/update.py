@@ -113,6 +113,7 @@ def update_objects(
     # only objects within reach of the views can take a detection or merge with a new object:
     # the mapper works on those, so fusion costs what the stop saw, not the map size (ours)
     local, far = split_local(removal.objects, views, lift_cfg)
+    local_before = set(local.ids())
     mapper = Mapper(lift_cfg, object_map=local, expected_frames=len(views))
     before = set(mapper.map.ids()) | set(far.ids())
     t_perc = 0.0
@@ -122,6 +123,7 @@ def update_objects(
         t_perc += time.perf_counter() - tp
         mapper.integrate(view, dets)
     new_map, _ = mapper.finalize(cfg.change.min_detections_new)
+    restore_merged(new_map, local_before, removal.objects)
     for obj in far:
         new_map.add(obj)
     t2 = time.perf_counter()
@@ -199,6 +201,34 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def restore_merged(new_map: ObjectMap, old_ids: set[str], survivors: ObjectMap) -> list[str]:
+    """Put back stored objects the mapper's clean-up merged away (ours); returns their ids.
+
+    An update deletes a stored object only on evidence (its voxels seen through, or its
+    re-identification elsewhere). The mapper's final merge also joins two *stored* objects
+    (a duplicate cereal box, a spoon into its table) that the new views did not change: that
+    is a mapping decision, not a scene change, and it would be reported as a removal. The
+    object returns as it left the removal step; its voxels leave the object that took them.
+    """
+    back = []
+    for oid in sorted(old_ids):
+        if oid in new_map or oid not in survivors:
+            continue
+        obj = survivors[oid]
+        for other in list(new_map):
+            taken = other.voxels.has_neighbour(obj.voxels, 0) if len(other.voxels) else None
+            if taken is None or not taken.any():
+                continue
+            if taken.all():  # nothing else in it: a new object made of the stored one's voxels
+                if other.id not in old_ids:
+                    new_map.remove(other.id)
+                continue
+            other.voxels = other.voxels.select(~taken)
+        new_map.add(replace(obj, label_votes=dict(obj.label_votes), meta=dict(obj.meta)))
+        back.append(oid)
+    return back
 
 
 def _extent(obj: MapObject) -> float:
