@@ -43,6 +43,14 @@ def test_demo_end_to_end_on_a_small_room(tmp_path):
     assert [t["ok"] for t in doc["tasks"]] == [None, None]
     assert [len(t["subtasks"]) for t in doc["tasks"]] == [4, 4]
     assert doc["instruction"].startswith("Please move the ")
+    assert doc["scenario"]["draw"] == 0 and doc["scenario"]["draws"] == 1
+    assert set(doc["scenario"]["merit"]) == {
+        "labels_in_memory",
+        "named_by_class",
+        "task1_object_fits",
+        "task2_object_fits",
+    }
+    assert (path / doc["scenario"]["trial"] / "trial.json").is_file()
     # two changes applied before task 1: the positional move, then the second one
     levels = [a["level"] for a in doc["changes"]["applied"]]
     assert levels[0] == "positional" and len(levels) == 2

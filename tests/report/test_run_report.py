@@ -137,7 +137,14 @@ def _doc(**over) -> dict:
 
 
 def test_markdown_names_tasks_changes_versions_and_outputs():
-    md = report_markdown(_doc())
+    sc = {
+        "trial": "sim/trials/demo-draw-2",
+        "draw": 2,
+        "draws": 4,
+        "merit": {"labels_in_memory": True, "task2_object_fits": False},
+    }
+    md = report_markdown(_doc(scenario=sc))
+    assert "Trial `sim/trials/demo-draw-2` (draw 2 of 4; falls short of: task2 object fits)." in md
     assert md.startswith("# dovsg run r1")
     assert "**Status: partial.**" in md
     assert "| **2: Move the apple to the table.** | | **no** | | |" in md

@@ -162,6 +162,10 @@ def run_demo(
             sim_dir, cfg, opt.seed, rec.path / "change", opt.second_change, labels, opt.trial_draws
         )
         doc["instruction"] = scenario.trial["instruction"]
+        doc["scenario"] = {
+            "trial": str(scenario.trial_dir.relative_to(rec.path)),
+            **scenario.choice,
+        }
         doc["changes"]["applied"] = [_applied_row(e) for e in scenario.applied]
 
     execution = Execution(mode="none", note="no scenario to execute")

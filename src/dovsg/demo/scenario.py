@@ -12,7 +12,7 @@ task 1. Both changes go into one change folder (formats.md): ``world.json`` (aft
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,7 @@ class Scenario:
     trial_dir: Path
     change_dir: Path  # the combined change folder
     applied: list[dict[str, Any]]  # change.json entries, positional first
+    choice: dict[str, Any] = field(default_factory=dict)  # which draw was kept and why
 
     @property
     def world_after(self) -> Path:
@@ -74,6 +75,9 @@ def graspable(trial_dir: Path, trial: dict[str, Any], cfg: Config) -> list[bool]
             lo, hi = world.aabb(by_gt[task["object"]])
             out.append(float(np.min(hi[:2] - lo[:2])) < room)
     return out
+
+
+MERIT_NAMES = ("labels_in_memory", "named_by_class", "task1_object_fits", "task2_object_fits")
 
 
 def trial_merit(
@@ -115,16 +119,23 @@ def make_scenario(
     """
     from dovsg.sim.trials import generate_trials
 
-    best: tuple[tuple[int, ...], Path] | None = None
+    best: tuple[tuple[int, ...], Path, int] | None = None
+    n = 0
     for k in range(max(1, draws)):
         path = generate_trials(run, "positional", 1, seed + k, cfg)[0]
         merit = trial_merit(path.parent, read_json(path), cfg, known_labels)
+        n += 1
         if best is None or merit > best[0]:
-            best = (merit, _keep(path.parent, path.parent.with_name(f"demo-draw-{k}")))
+            best = (merit, _keep(path.parent, path.parent.with_name(f"demo-draw-{k}")), k)
         if all(merit):
             break
     if best is None:
         raise DatasetError(run, "no positional trial was drawn")
+    choice = {
+        "draw": best[2],
+        "draws": n,
+        "merit": dict(zip(MERIT_NAMES, map(bool, best[0]), strict=True)),
+    }
     trial_path = best[1] / "trial.json"
     trial = read_json(trial_path)
     first = read_json(trial_path.parent / "change" / "change.json")
@@ -144,7 +155,7 @@ def make_scenario(
             "stops": [np.asarray(s).round(4).tolist() for s in stops],
         },
     )
-    return Scenario(trial, trial_path.parent, out, entries)
+    return Scenario(trial, trial_path.parent, out, entries, choice)
 
 
 def _second_change(

@@ -121,6 +121,15 @@ def report_markdown(doc: dict[str, Any]) -> str:
         f"Instruction: *{doc.get('instruction', '')}*",
         "",
     ]
+    sc = doc.get("scenario")
+    if sc:
+        lacks = [k.replace("_", " ") for k, v in sc.get("merit", {}).items() if not v]
+        lines += [
+            f"Trial `{sc.get('trial')}` (draw {sc.get('draw')} of {sc.get('draws')}"
+            + (f"; falls short of: {', '.join(lacks)}" if lacks else "")
+            + ").",
+            "",
+        ]
     if "top_view" in pics:
         lines += [f"![top view]({pics['top_view']})", ""]
     if doc.get("failures"):
