@@ -36,20 +36,22 @@ def test_pick_and_place_in_the_simulated_office(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_the_chosen_kitchen_episode_runs_end_to_end(tmp_path: Path) -> None:
-    """Kitchen seed 2 as the benchmark chooses it (a lemon to the counter): the chooser and
-    the executor plan on the same grid, so the Go to's succeed; the grasp is top-down."""
+@pytest.mark.parametrize(("room", "seed"), [("kitchen", 2), ("bedroom", 1)])
+def test_a_chosen_episode_runs_end_to_end(tmp_path: Path, room: str, seed: int) -> None:
+    """One seed per further room type as the benchmark chooses it (kitchen: a lemon to the
+    counter; bedroom: headphones to the nightstand): the chooser and the executor plan on the
+    same grid, so the Go to's succeed."""
     pytest.importorskip("pybullet")
     from dovsg.eval.skills import choose_episode, pick_place_episode
     from dovsg.sim.scan import generate_settled
     from dovsg.sim.sim_robot import SimRobot
 
     cfg = Config()
-    with generate_settled("kitchen", 2, cfg) as world:
-        choice = choose_episode(world, cfg, np.random.default_rng(2))
+    with generate_settled(room, seed, cfg) as world:
+        choice = choose_episode(world, cfg, np.random.default_rng(seed))
         assert choice is not None
         start, obj, target = choice
-        robot = SimRobot(world, cfg=cfg, start=start, seed=2)
+        robot = SimRobot(world, cfg=cfg, start=start, seed=seed)
         try:
             out = pick_place_episode(world, robot, obj, target, cfg, tmp_path)
         finally:
