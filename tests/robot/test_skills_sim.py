@@ -36,11 +36,12 @@ def test_pick_and_place_in_the_simulated_office(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("room", "seed"), [("kitchen", 2), ("bedroom", 1)])
+# bedroom seed 1 (headphones -> nightstand) passes too, but took 144 s at load ~20: left out
+# of the suite for its time budget (run it with the benchmark's chooser, see docs/robot.md)
+@pytest.mark.parametrize(("room", "seed"), [("kitchen", 2)])
 def test_a_chosen_episode_runs_end_to_end(tmp_path: Path, room: str, seed: int) -> None:
-    """One seed per further room type as the benchmark chooses it (kitchen: a lemon to the
-    counter; bedroom: headphones to the nightstand): the chooser and the executor plan on the
-    same grid, so the Go to's succeed."""
+    """A seed of a further room type as the benchmark chooses it (kitchen: a lemon to the
+    counter): the chooser and the executor plan on the same grid, so the Go to's succeed."""
     pytest.importorskip("pybullet")
     from dovsg.eval.skills import choose_episode, pick_place_episode
     from dovsg.sim.scan import generate_settled
