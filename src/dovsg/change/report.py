@@ -62,6 +62,18 @@ def change_report(
     }
 
 
+def report_digest(report: dict[str, Any]) -> dict[str, Any]:
+    """The short form of a change report an episode log keeps: each change's object, label and
+    kind, and how many objects were found (new to the map but not a change)."""
+    return {
+        "changes": [
+            {"object": c["object"], "label": c["label"], "kind": c["kind"]}
+            for c in report.get("changes", [])
+        ],
+        "found": len(report.get("found", [])),
+    }
+
+
 def _xyz(v: Any) -> str:
     return "-" if v is None else "(" + ", ".join(f"{x:.2f}" for x in v) + ")"
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from dovsg.change.report import report_digest
 from dovsg.config import Config
 from dovsg.robot.memory_link import ARRIVED, PICKED, PLACED, Memory, MemoryUpdate, SkillEvent
 from dovsg.robot.protocol import Observation
@@ -141,11 +142,7 @@ class PipelineUpdater:
             {
                 "applied": True,
                 "version": upd.version_to,
-                "changes": [
-                    {"object": c["object"], "label": c["label"], "kind": c["kind"]}
-                    for c in upd.report.get("changes", [])
-                ],
-                "found": len(upd.report.get("found", [])),
+                **report_digest(upd.report),
                 "reloc": {
                     k: upd.report["relocalisation"].get(k) for k in ("ok", "fitness", "rmse")
                 },

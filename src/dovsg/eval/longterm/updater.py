@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from dovsg.change.report import report_digest
 from dovsg.config import Config
 from dovsg.eval.longterm.methods import MapState, OracleRelocaliser
 
@@ -97,11 +98,7 @@ class LocalUpdater:
             {
                 "applied": True,
                 "version": s.version,
-                "changes": [
-                    {"object": c["object"], "label": c["label"], "kind": c["kind"]}
-                    for c in plan.report.get("changes", [])
-                ],
-                "found": len(plan.report.get("found", [])),
+                **report_digest(plan.report),
                 "parts_s": {k: round(v, 3) for k, v in plan.seconds.items()},
                 "seconds": round(time.perf_counter() - t0, 3),
             }
