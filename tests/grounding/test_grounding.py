@@ -1,30 +1,12 @@
 from __future__ import annotations
 
-import zlib
-
-import numpy as np
 import pytest
-from numpy.typing import NDArray
 
 from dovsg.config import GroundingConfig
 from dovsg.graph import build_graph
 from dovsg.graph.layouts import kitchen
 from dovsg.planning.grounding import Grounded, NotFound, ground
-
-
-class WordEncoder:
-    """One seeded random unit vector per word (a deterministic stand-in for MiniLM)."""
-
-    @property
-    def dim(self) -> int:
-        return 256
-
-    def encode_text(self, texts: list[str]) -> NDArray[np.float32]:
-        out = np.zeros((len(texts), 256), np.float32)
-        for i, t in enumerate(texts):
-            for w in t.lower().split():
-                out[i] += np.random.default_rng(zlib.crc32(w.encode())).normal(size=256)
-        return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+from tests.word_encoder import WordEncoder
 
 
 def test_ground_returns_the_object_points_and_target() -> None:

@@ -1,12 +1,10 @@
 from __future__ import annotations
 
 import json
-import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from numpy.typing import NDArray
 
 from dovsg.config import Config
 from dovsg.graph import build_graph
@@ -18,19 +16,7 @@ from dovsg.robot.dummy import DummyRobot, Rect
 from dovsg.robot.executor import Executor, Memory, MemoryUpdate
 from dovsg.robot.memory_link import PICKED, PLACED, SkillEvent
 from dovsg.robot.protocol import Observation
-
-
-class WordEncoder:
-    @property
-    def dim(self) -> int:
-        return 256
-
-    def encode_text(self, texts: list[str]) -> NDArray[np.float32]:
-        out = np.zeros((len(texts), 256), np.float32)
-        for i, t in enumerate(texts):
-            for w in t.lower().split():
-                out[i] += np.random.default_rng(zlib.crc32(w.encode())).normal(size=256)
-        return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+from tests.word_encoder import WordEncoder
 
 
 def _memory() -> Memory:
