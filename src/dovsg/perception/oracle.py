@@ -19,11 +19,15 @@ its handle's pixels back).
 Visual features come from the crop pixels only (:mod:`dovsg.perception.pixelstats`, masked
 and padded crops mixed 0.75 / 0.25 as for CLIP), never from the instance id; text features
 from the configured text encoder. Everything is deterministic given ``perception.seed`` and
-the frame index.
+the frame: scan frames are seeded by their index; a robot observation's views (frames with an
+``observation_id``) also by a digest of the observation id and the depth image, so two
+observations that reuse the same view indices (every observation folder starts at view 0) draw
+independent misses and jitter, while the same folder read twice gives the same detections.
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -126,6 +130,15 @@ def perturb(
     return out
 
 
+def noise_seed(seed: int, frame: RGBDFrame) -> list[int]:
+    """Entropy for one frame's noise draw (see the module docstring)."""
+    if frame.observation_id is None:
+        return [seed, frame.index]
+    digest = hashlib.blake2b(frame.observation_id.encode("utf-8"), digest_size=8)
+    digest.update(np.ascontiguousarray(frame.depth).tobytes())
+    return [seed, frame.index, int.from_bytes(digest.digest(), "little")]
+
+
 class OraclePerception:
     """``frame(frame) -> list[Detection]`` from ground-truth masks, with realism noise."""
 
@@ -157,7 +170,7 @@ class OraclePerception:
                 f"frame {frame.frame_id}: ground-truth mask {inst.shape} does not match the "
                 f"image {frame.depth.shape}"
             )
-        rng = np.random.default_rng([self.cfg.seed, frame.index])
+        rng = np.random.default_rng(noise_seed(self.cfg.seed, frame))
         noisy = perturb(inst, self.labels, self.cfg, rng)
         if not noisy:
             return []
