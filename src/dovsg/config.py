@@ -564,6 +564,9 @@ class ManipulationConfig:
 @dataclass
 class ExecutorConfig:
     max_attempts: int = param(2, "ours", "tries per subtask, re-grounding between them")
+    max_replans: int = param(
+        1, "ours", "re-plans of the rest of an instruction on the updated memory, per episode"
+    )
     live_match_radius_m: float = param(
         0.3, "ours", "live grasp: a matching mask this close to the memory's object is it"
     )

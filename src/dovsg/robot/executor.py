@@ -50,6 +50,7 @@ from dovsg.robot.memory_link import (
     SkillEvent,
 )
 from dovsg.robot.protocol import Robot
+from dovsg.robot.replan import Replan
 from dovsg.types import Pose
 
 if TYPE_CHECKING:
@@ -114,6 +115,9 @@ class Executor:
         self.live, self.monitor = live, monitor
         self.observations = 0
         self.log: list[SubtaskLog] = []
+        self.replans: list[dict[str, Any]] = []  # each re-plan: after which entry, why, what
+        self.completed = False  # the last plan ran to its end
+        self.not_attempted = 0  # subtasks left when the episode stopped
         self.start_pose = matrix_to_pose(robot.base_pose())  # "Go to back" returns here
         self.held_id: str | None = None  # memory id of the object in the gripper
         self._grasp_world: Pose | None = None  # gripper (TCP) in the world at the grasp
@@ -406,18 +410,42 @@ class Executor:
                 failed.add(target.id)  # unreachable: try the next best match
         return entry
 
-    def run(self, subtasks: list[Subtask]) -> list[SubtaskLog]:
-        """All subtasks in order; stops at the first that fails after its retries."""
-        for sub in subtasks:
+    def run(self, subtasks: list[Subtask], replan: Replan | None = None) -> list[SubtaskLog]:
+        """All subtasks in order; stops at the first that fails after its retries, unless
+        ``replan`` (bounded by ``executor.max_replans``) gives a new rest of the plan."""
+        queue = list(subtasks)
+        self.completed = False
+        while queue:
+            sub = queue.pop(0)
             entry = self.run_subtask(sub)
             self.log.append(entry)
-            if not entry.ok:
-                break
+            if entry.ok:
+                continue
+            left = [sub, *queue]
+            new = None
+            if replan is not None and len(self.replans) < self.cfg.executor.max_replans:
+                new = replan(self.log, left, self.memory)
+            if not new:
+                self.not_attempted = len(queue)
+                return self.log
+            self.replans.append(
+                {
+                    "after": len(self.log),
+                    "failed": sub.to_dict(),
+                    "reason": entry.attempts[-1].reason if entry.attempts else "",
+                    "plan": [s.to_dict() for s in new],
+                }
+            )
+            queue = list(new)
+        self.completed, self.not_attempted = True, 0
         return self.log
 
     def episode(self) -> dict[str, Any]:
         return {
-            "ok": bool(self.log) and all(e.ok for e in self.log),
+            # done when the last plan (the first, or a re-plan) ran to its end
+            "ok": bool(self.log) and self.completed,
+            "replans": self.replans,
+            "not_attempted": self.not_attempted,
             "subtasks": [e.to_dict() for e in self.log],
             "observations": self.observations,
             "memory_version": self.memory.version,

@@ -11,6 +11,9 @@ one of two memory policies:
 * ``static=True`` (the baseline): the memory is never updated and the base is never
   relocalised (odometry only); by default it grasps from live perception, as OK-Robot does.
 
+An instruction (not a list of subtasks) is re-planned on the updated memory when a subtask
+fails for good (:mod:`dovsg.robot.replan`, at most ``executor.max_replans`` times).
+
 ``live_grasp`` (default: on for the static baseline, off otherwise) makes every Pick up look
 again and grasp from the points perception segments now (see
 :mod:`dovsg.robot.live_perception`).
@@ -31,6 +34,7 @@ from dovsg.planning.plan import Subtask
 from dovsg.robot.executor import Executor, Monitor
 from dovsg.robot.memory_link import Memory, MemoryUpdater
 from dovsg.robot.protocol import Robot
+from dovsg.robot.replan import InstructionReplanner
 
 EPISODE_SCHEMA = "dovsg.episode"
 
@@ -105,7 +109,8 @@ def run_task(
         live=live,
         monitor=monitor,
     )
-    ex.run(subtasks)
+    replanner = InstructionReplanner(instruction, cfg, planner) if instruction else None
+    ex.run(subtasks, replan=replanner)
     t_end = time.perf_counter()
     episode = ex.episode()
     done = sum(1 for e in ex.log if e.ok)
@@ -147,7 +152,10 @@ def episode_text(log: dict[str, Any]) -> str:
                     else f"update refused ({upd.get('refused', 'no reason')})"
                 )
                 lines.append(f"   memory update: {what}; relocalised: {upd['relocalised']}")
-    skipped = log["subtasks_planned"] - len(log["subtasks"])
+    for r in log.get("replans", []):
+        failed = f"{r['failed']['action']} {r['failed']['object1']}"
+        lines.append(f"re-planned after {failed} failed: {len(r['plan'])} subtask(s) left")
+    skipped = log.get("not_attempted", 0)
     if skipped:
         lines.append(f"{skipped} later subtask(s) not attempted")
     lines.append(
