@@ -559,6 +559,22 @@ class ManipulationConfig:
         "nothing between the fingers may stand above the TCP by more than this: the sim xArm's "
         "inner knuckles reach 0.5 cm above it (0.5 cm clearance kept)",
     )
+    place_cell_m: float = param(
+        0.02, "ours", "place: cell of the target's top-surface height image"
+    )
+    place_edge_margin_m: float = param(
+        0.02, "ours", "place: the held object's footprint keeps this from the top's edges"
+    )
+    place_flat_tol_m: float = param(
+        0.02, "ours", "place: height spread under the footprint that still counts as flat"
+    )
+    place_release_clearance_m: float = param(
+        0.01, "ours", "place: the object's bottom this far above the surface when released"
+    )
+    place_candidates: int = param(5, "ours", "place: drop centres tried before giving up")
+    place_candidate_gap_m: float = param(
+        0.05, "ours", "place: drop centres tried are at least this far apart"
+    )
 
 
 @dataclass

@@ -18,7 +18,7 @@ def _box(lo: tuple[float, float, float], hi: tuple[float, float, float], n: int 
 
 def test_a_narrow_box_fits_and_the_width_is_the_extent_across_the_fingers() -> None:
     pts = _box((0.5, -0.03, 0.70), (0.7, 0.03, 0.79))  # 6 cm across y, 20 cm along x
-    cands = feasible_grasps(pts, OPENING)
+    cands = [c for c in feasible_grasps(pts, OPENING) if c.tier == 0]  # the rule's two
     assert len(cands) == 2
     for c in cands:
         assert c.width_m == pytest.approx(0.06, abs=1e-9)

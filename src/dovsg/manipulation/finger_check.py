@@ -21,7 +21,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import ManipulationConfig
-from dovsg.manipulation.grasp import GraspCandidate, GraspError, heuristic_grasps
+from dovsg.manipulation.grasp import (
+    GraspCandidate,
+    GraspError,
+    alternative_grasps,
+    heuristic_grasps,
+)
 
 
 def fit_fingers(
@@ -58,17 +63,24 @@ def fit_fingers(
         )
     pose = cand.tcp_to_base.copy()
     pose[:3, 3] = pos + rot[:, 1] * (lo + hi) / 2 - rot[:, 2] * back
-    return GraspCandidate(pose, cand.kind, width, cand.score), ""
+    return GraspCandidate(pose, cand.kind, width, cand.score, cand.tier), ""
 
 
 def feasible_grasps(
-    points: NDArray[np.float64], opening_m: float, cfg: ManipulationConfig | None = None
+    points: NDArray[np.float64],
+    opening_m: float,
+    cfg: ManipulationConfig | None = None,
+    alternatives: bool = True,
 ) -> list[GraspCandidate]:
-    """The heuristic grasps whose fingers clear the object, re-centred; raises
-    :class:`GraspError` naming every reason when none does."""
+    """The heuristic grasps (and, with ``alternatives``, :func:`alternative_grasps`) whose
+    fingers clear the object, re-centred; raises :class:`GraspError` naming every reason when
+    none does."""
     cfg = cfg or ManipulationConfig()
     out, reasons = [], []
-    for cand in heuristic_grasps(points, cfg):
+    cands = heuristic_grasps(points, cfg)
+    if alternatives:
+        cands += alternative_grasps(points, cfg)
+    for cand in cands:
         fitted, why = fit_fingers(points, cand, opening_m, cfg)
         if fitted is None:
             reasons.append(why)

@@ -43,6 +43,7 @@ class GraspCandidate:
     kind: str  # "top" | "side" | a generator's own label
     width_m: float  # the object's extent across the fingers
     score: float = 1.0  # a generator's confidence; the heuristic gives 1
+    tier: int = 0  # 0: the rule's grasp; 1: an alternative, tried only after every tier 0
 
 
 class GraspGenerator(Protocol):
@@ -116,6 +117,57 @@ def heuristic_grasps(
     return out
 
 
+def alternative_grasps(
+    points: NDArray[np.float64], cfg: ManipulationConfig | None = None
+) -> list[GraspCandidate]:
+    """Grasps beyond the rule, tried only when its own fail (ours): the rule picks one grasp
+    kind and one approach, which fails on a flat-faced object turned broadside to the robot (a
+    picture frame 16 cm wide across the fingers), on an arm that cannot reach that approach, or
+    on a neighbour in the way. The alternatives (tier 1):
+
+    * side grasps approaching along the footprint's major axis from both ends, so that the
+      fingers close across its narrow side, at mid-height;
+    * the kind the rule did not choose: top-down (the rule's lowering, fingers across the
+      narrow side) for a tall object, or the side grasp from the robot for an object tall
+      enough for the finger pads to clear its support.
+    """
+    cfg = cfg or ManipulationConfig()
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) < 3 or not np.isfinite(pts).all():
+        raise GraspError(f"need >= 3 finite target points for a grasp, got {len(pts)}")
+    centre, minor, ext = footprint(pts)
+    z_lo, z_hi = float(pts[:, 2].min()), float(pts[:, 2].max())
+    height, width = z_hi - z_lo, float(ext[1])
+    side_rule = height > cfg.side_grasp_aspect * width
+    mid = np.array([centre[0], centre[1], (z_lo + z_hi) / 2])
+    out: list[GraspCandidate] = []
+    # the pads (their half width + a clearance) stay above the support when taken from the side
+    side_ok = height / 2 >= cfg.finger_pad_half_m + 2 * cfg.finger_clearance_m
+    if side_ok:
+        major = np.array([-minor[1], minor[0], 0.0])
+        fingers = np.array([minor[0], minor[1], 0.0])
+        for approach in (major, -major):
+            out.append(GraspCandidate(_pose(_frame(approach, fingers), mid), "side", width, 1.0, 1))
+    if side_rule:
+        z = max(z_hi - min(cfg.top_grasp_lowering_m, height / 3), z_lo + cfg.fingertip_below_tcp_m)
+        fingers = np.array([minor[0], minor[1], 0.0])
+        for sign in (1.0, -1.0):
+            rot = _frame(np.array([0.0, 0.0, -1.0]), sign * fingers)
+            out.append(
+                GraspCandidate(
+                    _pose(rot, np.array([centre[0], centre[1], z])), "top", width, 1.0, 1
+                )
+            )
+    elif side_ok and np.hypot(centre[0], centre[1]) > 1e-6:
+        approach = np.array([centre[0], centre[1], 0.0]) / np.hypot(centre[0], centre[1])
+        fingers = np.cross([0.0, 0.0, 1.0], approach)
+        for sign in (1.0, -1.0):
+            out.append(
+                GraspCandidate(_pose(_frame(approach, sign * fingers), mid), "side", width, 1.0, 1)
+            )
+    return out
+
+
 def rotation_angle(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     """Geodesic angle (radians) between two rotation matrices."""
     c = (np.trace(a.T @ b) - 1.0) / 2.0
@@ -132,8 +184,10 @@ def grasp_cost(cand: GraspCandidate, start: Pose, cfg: ManipulationConfig | None
 def rank_grasps(
     candidates: list[GraspCandidate], start: Pose, cfg: ManipulationConfig | None = None
 ) -> list[GraspCandidate]:
-    """Candidates, cheapest first (stable for equal costs)."""
+    """Candidates, cheapest first within each tier (the rule's grasps before the
+    alternatives; stable for equal costs)."""
     if not candidates:
         raise GraspError("no grasp candidates to rank")
     costs = [grasp_cost(c, np.asarray(start, dtype=np.float64), cfg) for c in candidates]
-    return [candidates[i] for i in np.argsort(costs, kind="stable")]
+    tiers = [c.tier for c in candidates]
+    return [candidates[i] for i in np.lexsort((costs, tiers))]

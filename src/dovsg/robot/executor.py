@@ -23,7 +23,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dovsg.config import Config
-from dovsg.manipulation import GraspError, feasible_grasps, place_pose, rank_grasps
+from dovsg.manipulation import (
+    GraspError,
+    HeldObject,
+    PlaceCandidate,
+    feasible_grasps,
+    held_from_grasp,
+    out_of_reach_by,
+    place_candidates,
+    rank_grasps,
+)
 from dovsg.navigation import (
     BandRadius,
     NavigationError,
@@ -121,6 +130,7 @@ class Executor:
         self.start_pose = matrix_to_pose(robot.base_pose())  # "Go to back" returns here
         self.held_id: str | None = None  # memory id of the object in the gripper
         self._grasp_world: Pose | None = None  # gripper (TCP) in the world at the grasp
+        self._held: HeldObject | None = None  # the held object's points in the TCP frame
         self._moved: Pose | None = None  # the held object's motion from grasp to release
         self._sub: Subtask | None = None  # the subtask running (for the monitor)
         # where the base went (its estimate; the truth too when the robot knows it: a
@@ -301,65 +311,136 @@ class Executor:
                 if res.ok:
                     break
                 reasons.append(f"{cand.kind} pre-grasp {back:.2f} m: {res.reason}")
-            if res.ok:
-                res = self.robot.move_arm_line(grasp)
-                if not res.ok:
-                    reasons.append(f"{cand.kind} grasp: {res.reason}")
-            if res.ok:
-                self.robot.close_gripper()
-                grasp_world = self.robot.base_pose() @ self.robot.tcp_pose()
-                lifted = self.robot.move_arm_line(lift)
-                if not lifted.ok:  # the way up is blocked or out of reach: put it back
-                    reasons.append(f"{cand.kind} lift: {lifted.reason}")
-                    self.robot.open_gripper()
-                elif self.robot.is_holding():
-                    self._tell("lifted", target)
-                    self.robot.move_arm_joints(home)
-                    self.held_id, self._grasp_world = target.id, grasp_world
-                    return Attempt(
-                        True, "", target.id, {**detail, "grasp": cand.kind, "width_m": cand.width_m}
-                    )
-                else:
-                    reasons.append(f"{cand.kind}: nothing held after closing")
-                    self.robot.open_gripper()
+            if not res.ok:
+                self.robot.move_arm_joints(home)
+                continue
+            res = self.robot.move_arm_line(grasp)
+            if not res.ok:
+                reasons.append(f"{cand.kind} grasp: {res.reason}")
+                self._retreat(pre, home)
+                continue
+            if not self.robot.close_gripper():
+                # nothing between the fingers: open and back out the way it came (lifting
+                # closed fingers through the object is what the arm would otherwise hit)
+                reasons.append(f"{cand.kind}: nothing held after closing")
+                self.robot.open_gripper()
+                self._retreat(pre, home)
+                continue
+            grasp_world = self.robot.base_pose() @ self.robot.tcp_pose()
+            lifted = self.robot.move_arm_line(lift)
+            if not lifted.ok:  # the way up is blocked or out of reach: put it back
+                reasons.append(f"{cand.kind} lift: {lifted.reason}")
+                self.robot.open_gripper()
+                self._retreat(pre, home)
+                continue
+            if not self.robot.is_holding():
+                reasons.append(f"{cand.kind}: dropped on the way up")
+                self._retreat(pre, home)
+                continue
+            self._tell("lifted", target)
+            # straight up first (done), then back along the approach, then home: the swing
+            # home starts clear of the neighbours the object stood among
+            away = lift.copy()
+            away[:3, 3] -= mc.pregrasp_m * _horizontal(grasp[:3, 2])
+            self.robot.move_arm_line(away)
             self.robot.move_arm_joints(home)
+            self.held_id, self._grasp_world = target.id, grasp_world
+            self._held = held_from_grasp(points, grasp, cand.kind)
+            return Attempt(
+                True,
+                "",
+                target.id,
+                {**detail, "grasp": cand.kind, "tier": cand.tier, "width_m": cand.width_m},
+            )
         return Attempt(False, "; ".join(reasons), target.id, detail)
 
+    def _retreat(self, pre: Pose, home: tuple[float, ...]) -> None:
+        """Back out along the approach to the pre-grasp, then home (each may be refused)."""
+        self.robot.move_arm_line(pre)
+        self.robot.move_arm_joints(home)
+
     def place(self, target: Grounded) -> Attempt:
-        mc = self.cfg.manipulation
+        """Put the held object down on the target: the drop centres of
+        :func:`~dovsg.manipulation.place_candidates` in order (the paper's drop height first,
+        then straight down to a small clearance, the object kept upright). When every one is
+        out of the arm's reach, the base steps closer (by what the nearest one lacks, at least
+        ``executor.reach_step_m``) once; the reason then says so."""
         if not self.robot.is_holding():
             return Attempt(False, "nothing in the gripper to place", target.id)
-        tcp = self.robot.tcp_pose()
-        yaw = float(np.arctan2(tcp[1, 1], tcp[0, 1]))
         try:
-            drop = place_pose(self._to_base(target.points), yaw, mc)
+            cands = self._place_candidates(target)
         except GraspError as exc:
             return Attempt(False, str(exc), target.id)
-        home = self.robot.arm_joints()
-        res = self.robot.move_arm_pose(drop)
-        detail: dict[str, Any] = {}
+        attempt = self._place_from(cands, target)
         step = self.cfg.executor.reach_step_m
-        if not res.ok and step > 0 and _out_of_reach(res.reason):
-            # out of the arm's reach: step the base towards the drop point, recompute, retry
-            where = (self.robot.base_pose() @ np.append(drop[:3, 3], 1.0))[:3]
-            detail["stepped_closer_m"] = self._step_towards(where, step)
-            try:
-                drop = place_pose(self._to_base(target.points), yaw, mc)
-            except GraspError as exc:
-                return Attempt(False, str(exc), target.id, detail)
-            res = self.robot.move_arm_pose(drop)
-        if not res.ok:
-            return Attempt(False, f"drop pose: {res.reason}", target.id, detail)
-        release_world = self.robot.base_pose() @ self.robot.tcp_pose()
-        self.robot.open_gripper()
-        self._tell("released", target)
-        self.robot.move_arm_joints(home)
-        ok = not self.robot.is_holding()
-        if ok and self._grasp_world is not None:
-            # the object moved as the gripper did between the grasp and the release
-            self._moved = release_world @ np.linalg.inv(self._grasp_world)
-            detail["moved_m"] = round(float(np.linalg.norm(self._moved[:3, 3])), 3)
-        return Attempt(ok, "" if ok else "still holding after opening", target.id, detail)
+        if attempt.ok or step <= 0 or not _out_of_reach(attempt.reason):
+            return attempt
+        # out of the arm's reach: step the base towards the nearest drop centre, retry
+        short = out_of_reach_by(cands, self.cfg.manipulation.place_max_radius_m)
+        nearest = min(cands, key=lambda c: float(np.hypot(*c.centre_xy)))
+        where = (self.robot.base_pose() @ np.r_[nearest.centre_xy, 0.0, 1.0])[:3]
+        moved = self._step_towards(where, max(step, short + 0.02))
+        try:
+            again = self._place_from(self._place_candidates(target), target)
+        except GraspError as exc:
+            again = Attempt(False, str(exc), target.id)
+        again.detail["stepped_closer_m"] = moved
+        if not again.ok:
+            again.reason = f"{attempt.reason}; after stepping {moved:.2f} m closer: {again.reason}"
+        return again
+
+    def _place_candidates(self, target: Grounded) -> list[PlaceCandidate]:
+        """Drop poses on the target, with the other mapped objects on it as obstacles."""
+        pts = self._to_base(target.points)
+        lo, hi = target.points.min(axis=0), target.points.max(axis=0)
+        others = []
+        for o in self.memory.objects:
+            if o.id in (target.id, self.held_id) or not len(o.voxels):
+                continue
+            olo, ohi = o.bbox()
+            if bool(np.all(ohi[:2] >= lo[:2]) and np.all(olo[:2] <= hi[:2])):
+                others.append(np.asarray(o.voxels.centres(), dtype=np.float64))
+        obstacles = self._to_base(np.concatenate(others)) if others else None
+        return place_candidates(pts, self._held, self.cfg.manipulation, obstacles)
+
+    def _place_from(self, cands: list[PlaceCandidate], target: Grounded) -> Attempt:
+        home = self.robot.arm_joints()
+        reasons: list[str] = []
+        for n, cand in enumerate(cands, 1):
+            res = self.robot.move_arm_pose(cand.pre)
+            if not res.ok:
+                x, y = cand.centre_xy
+                reasons.append(f"{cand.kind} drop pose at ({x:.2f}, {y:.2f}): {res.reason}")
+                continue
+            # down to the release height (halfway when a rim is in the way; else release here)
+            lowered = 0.0
+            if cand.release[2, 3] < cand.pre[2, 3] - 1e-3:
+                half = cand.release.copy()
+                half[2, 3] = (cand.pre[2, 3] + cand.release[2, 3]) / 2
+                for pose in (cand.release, half):
+                    if self.robot.move_arm_line(pose).ok:
+                        lowered = float(cand.pre[2, 3] - pose[2, 3])
+                        break
+            release_world = self.robot.base_pose() @ self.robot.tcp_pose()
+            self.robot.open_gripper()
+            self._tell("released", target)
+            self.robot.move_arm_line(cand.pre)  # straight up first: not through the object
+            self.robot.move_arm_joints(home)
+            ok = not self.robot.is_holding()
+            detail: dict[str, Any] = {
+                "drop": cand.kind,
+                "drop_xy": [round(float(v), 3) for v in cand.centre_xy],
+                "lowered_m": round(lowered, 3),
+                "tried": n,
+            }
+            if reasons:
+                detail["refused"] = reasons
+            if ok and self._grasp_world is not None:
+                # the object moved as the gripper did between the grasp and the release
+                self._moved = release_world @ np.linalg.inv(self._grasp_world)
+                detail["moved_m"] = round(float(np.linalg.norm(self._moved[:3, 3])), 3)
+            return Attempt(ok, "" if ok else "still holding after opening", target.id, detail)
+        return Attempt(False, "drop pose: " + "; ".join(reasons), target.id, {})
 
     # ---- the loop ------------------------------------------------------------------------
     def _back_target(self) -> Grounded:
@@ -374,6 +455,7 @@ class Executor:
             return SkillEvent(PICKED, self.held_id)
         if sub.action == PLACE:
             held, self.held_id, self._grasp_world = self.held_id, None, None
+            self._held = None
             moved, self._moved = self._moved, None
             return SkillEvent(PLACED, held, moved)
         return SkillEvent(ARRIVED)
@@ -453,6 +535,13 @@ class Executor:
             "true_path_xy": self.true_path_xy,
             "stops_xy": self.stops_xy,
         }
+
+
+def _horizontal(v: np.ndarray) -> np.ndarray:
+    """The unit horizontal part of ``v`` (zero for a vertical ``v``)."""
+    h = np.array([v[0], v[1], 0.0])
+    n = float(np.linalg.norm(h))
+    return h / n if n > 1e-6 else np.zeros(3)
 
 
 def _out_of_reach(reason: str) -> bool:
