@@ -309,6 +309,12 @@ class GraphConfig:
     inside_rim_allowance_m: float = param(
         0.01, "ours", "a container's interior reaches this far above its rim (fruit in a bowl)"
     )
+    container_top_layer_m: float = param(
+        0.03,
+        "ours: issue 7 mapped rooms",
+        "an object whose supporting surface lies within this of a container's top rests on it "
+        "(not inside): noisy maps sink thin objects into a smeared top (keys on a TV stand)",
+    )
     query_link_min_ratio: float = param(
         0.9, "ours", "'A on B': a B candidate must score this share of the best B to count"
     )

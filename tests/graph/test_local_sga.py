@@ -62,6 +62,21 @@ def test_removed_object_must_be_gone() -> None:
     assert local_sga(gone, {"o1": "table", "o3": "tray"}, BEFORE, after, ["cup"]).score == 1
 
 
+def test_focus_object_the_new_observation_never_saw_is_not_judged_on_being_mapped() -> None:
+    pred = _graph({"o1": ("floor", ON), "o3": ("o1", ON)})
+    match = {"o1": "table", "o3": "tray"}
+    # without the observed set the unmapped cup fails the trial
+    assert local_sga(pred, match, BEFORE, AFTER, ["cup"]).score == 0
+    unseen = local_sga(pred, match, BEFORE, AFTER, ["cup"], observed=["table", "tray"])
+    assert (unseen.score, unseen.unobserved, unseen.errors) == (1, ["cup"], [])
+    # seen but not mapped still fails
+    seen = local_sga(pred, match, BEFORE, AFTER, ["cup"], observed=["table", "tray", "cup"])
+    assert seen.score == 0 and seen.errors == [{"instance": "cup", "error": "not mapped"}]
+    # an unseen focus object that is mapped is still judged: its wrong edge fails the trial
+    stale = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o1", ON)})
+    assert local_sga(stale, MATCH, BEFORE, AFTER, ["cup"], observed=["table", "tray"]).score == 0
+
+
 def test_summary_is_the_share_of_right_trials() -> None:
     pred = _graph({"o1": ("floor", ON), "o3": ("o1", ON), "o2": ("o3", ON)})
     good = local_sga(pred, MATCH, BEFORE, AFTER, ["cup"])

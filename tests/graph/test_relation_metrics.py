@@ -3,7 +3,14 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.config import Config
-from dovsg.eval.relations import match_by_boxes, pooled, relation_scores, wrong_edges
+from dovsg.eval.relations import (
+    edge_failures,
+    match_by_boxes,
+    matched_edge_scores,
+    pooled,
+    relation_scores,
+    wrong_edges,
+)
 from dovsg.eval.relations_bench import measure_speed, score_layouts, truth_graph
 from dovsg.graph import SceneGraph, build_graph
 from dovsg.graph.layouts import kitchen
@@ -55,3 +62,48 @@ def test_layout_benchmark_and_speed_rows() -> None:
     g = truth_graph(kitchen())
     g.validate()
     assert np.isclose(len(g), 19)
+
+
+def _tiny(edges: dict[str, tuple[str, Relation]]) -> SceneGraph:
+    ids = {"floor", *edges, *(p for p, _ in edges.values())}
+    return SceneGraph(
+        {n: Node(n, n) for n in ids}, {c: Edge(c, p, r, "t") for c, (p, r) in edges.items()}
+    )
+
+
+def test_matched_edge_scores_and_failure_causes_separate_matching_from_rules() -> None:
+    on, belong = Relation.ON, Relation.BELONG
+    gt = _tiny(
+        {
+            "table": ("floor", on),
+            "cup": ("table", on),
+            "mug": ("table", on),
+            "cab": ("floor", on),
+            "drawer": ("cab", belong),
+            "handle": ("drawer", belong),
+        }
+    )
+    # o5 (the drawer) is unmatched; the mug's map object sits on the floor (a rule error);
+    # o9 is a fragment matching nothing
+    pred = _tiny(
+        {
+            "o1": ("floor", on),
+            "o2": ("o1", on),
+            "o3": ("floor", on),
+            "o4": ("floor", on),
+            "o5": ("o4", belong),
+            "o6": ("o5", belong),
+            "o9": ("o1", on),
+        }
+    )
+    match = {"o1": "table", "o2": "cup", "o3": "mug", "o4": "cab", "o6": "handle"}
+    head = relation_scores(pred, gt, match)
+    assert (head["on"]["tp"], head["on"]["n_pred"], head["on"]["n_gt"]) == (3, 5, 4)
+    assert (head["belong"]["tp"], head["belong"]["n_pred"], head["belong"]["n_gt"]) == (0, 2, 2)
+    diag = matched_edge_scores(pred, gt, match)
+    # only the mug's rule error is left on `on`; no belong edge has both ends matched
+    assert (diag["on"]["tp"], diag["on"]["n_pred"], diag["on"]["n_gt"]) == (3, 4, 4)
+    assert diag["belong"]["n_pred"] == 0 and diag["belong"]["n_gt"] == 0
+    f = edge_failures(pred, gt, match)
+    assert f["wrong"] == {"child unmatched": 2, "parent unmatched": 1, "rule": 1}
+    assert f["missed"] == {"child unmatched": 1, "parent unmatched": 1, "rule": 1}

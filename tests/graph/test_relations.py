@@ -120,6 +120,33 @@ def test_thin_object_on_a_container_top_is_on_not_inside() -> None:
     assert (g.parent("phone"), g.edges["phone"].relation) == ("stand", Relation.ON)
 
 
+def test_thin_object_sunk_into_a_noisy_container_top_is_on_it() -> None:
+    # a noisy map: the stand's top smeared 2 cm up (0.50-0.52), the keys' bottom 2 cm down
+    # (0.48): the keys' bottom is 4 cm below the stand's top, most of them in its hull
+    stand = box_voxels((0.0, 0.0, 0.0), (1.0, 0.4, 0.5), 0.01, surface=True).union(
+        box_voxels((0.0, 0.0, 0.5), (1.0, 0.4, 0.52), 0.01)
+    )
+    handle = box_voxels((0.4, -0.03, 0.2), (0.6, 0.0, 0.23), 0.01)  # makes it a container
+    keys = box_voxels((0.5, 0.1, 0.48), (0.56, 0.2, 0.53), 0.01)
+    # a spoon on a drawer's bottom, well below its walls, stays inside
+    drawer = box_voxels((2.0, 0.0, 0.3), (2.5, 0.4, 0.5), 0.01, open_top_shell=True)
+    spoon = box_voxels((2.1, 0.1, 0.31), (2.3, 0.13, 0.33), 0.01)
+    objs = [
+        MapObject("stand", "tv stand", stand),
+        MapObject("h", "handle", handle, is_part=True),
+        MapObject("keys", "keys", keys),
+        MapObject("drawer", "drawer", drawer),
+        MapObject("spoon", "spoon", spoon),
+    ]
+    g = build_graph(objs)
+    assert (g.parent("keys"), g.edges["keys"].relation) == ("stand", Relation.ON)
+    assert (g.parent("spoon"), g.edges["spoon"].relation) == ("drawer", Relation.INSIDE)
+    # without the top-layer check (a 0 cm layer) the keys would count as inside
+    cfg = Config()
+    cfg.graph.container_top_layer_m = 0.0
+    assert build_graph(objs, cfg).edges["keys"].relation is Relation.INSIDE
+
+
 def test_fruit_heaped_a_little_above_the_rim_is_still_inside() -> None:
     bowl = box_voxels((0, 0, 0.8), (0.2, 0.2, 0.88), 0.01, open_top_shell=True)
     table = box_voxels((-0.5, -0.5, 0.78), (0.7, 0.7, 0.8), 0.01)

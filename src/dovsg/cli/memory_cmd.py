@@ -164,7 +164,9 @@ def bench_relations(
     sim_rooms: int = typer.Option(
         8, help="Simulated rooms (2 of each type) for gt-object scores; 0 skips."
     ),
-    mapped_rooms: int = typer.Option(1, help="Of those rooms, how many to also map and score."),
+    mapped_rooms: int = typer.Option(
+        4, help="Of those rooms, how many to also map and score (the first 4: one of each type)."
+    ),
     sizes: str = typer.Option("50,200,1000", help="Object counts for the speed measurement."),
     seed: int = typer.Option(0, help="Seed of the layouts and rooms."),
     sga_trials: int = typer.Option(

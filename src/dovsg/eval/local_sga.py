@@ -12,6 +12,13 @@ or relation differs between the graphs before and after the change. The trial sc
 
 else 0. Map objects are matched to instances by :func:`dovsg.eval.change_detection.match_objects`
 (many map fragments may match one instance; an edge to any fragment of the true parent counts).
+
+When the caller passes ``observed`` (the instances with voxels in the truth after the change:
+unchanged ones keep their scan voxels, changed ones have what the stop's views saw), a focus
+object still in the scene that the new observation did not see at all is not judged on being
+mapped (no map object can match an instance without voxels, and the update cannot know where
+an object it never saw went); it is listed in ``unobserved``. Edges hanging on the map objects
+of the judged focus objects are checked as before.
 """
 
 from __future__ import annotations
@@ -39,9 +46,15 @@ class SgaTrial:
     score: int
     focus: list[str]
     errors: list[dict[str, Any]] = field(default_factory=list)
+    unobserved: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"score": self.score, "focus": self.focus, "errors": self.errors}
+        return {
+            "score": self.score,
+            "focus": self.focus,
+            "errors": self.errors,
+            "unobserved": self.unobserved,
+        }
 
 
 def local_sga(
@@ -50,15 +63,18 @@ def local_sga(
     before: SceneGraph,
     after: SceneGraph,
     changed: Iterable[str],
+    observed: Iterable[str] | None = None,
 ) -> SgaTrial:
     """Score one updated graph ``pred`` (``match``: map object id -> instance id)."""
     focus = focus_objects(before, after, changed)
+    seen = None if observed is None else set(observed)
     to_gt = {**match, FLOOR_ID: FLOOR_ID}
     members: dict[str, list[str]] = {f: [] for f in focus}
     for oid, inst in match.items():
         if inst in members and oid in pred.nodes:
             members[inst].append(oid)
     errors: list[dict[str, Any]] = []
+    unobserved: list[str] = []
 
     def check(child: str, why: str) -> None:
         e = pred.edges.get(child)
@@ -84,7 +100,10 @@ def local_sga(
             errors += [{"object": m, "instance": f, "error": "still mapped"} for m in members[f]]
             continue
         if not members[f]:
-            errors.append({"instance": f, "error": "not mapped"})
+            if seen is not None and f not in seen:
+                unobserved.append(f)
+            else:
+                errors.append({"instance": f, "error": "not mapped"})
             continue
         for m in members[f]:
             check(m, "focus object")
@@ -92,7 +111,7 @@ def local_sga(
     for child, e in pred.edges.items():
         if e.parent in ids and to_gt.get(child) not in focus:
             check(child, "child of a focus object")
-    return SgaTrial(0 if errors else 1, sorted(focus), errors)
+    return SgaTrial(0 if errors else 1, sorted(focus), errors, unobserved)
 
 
 def sga_summary(trials: Iterable[SgaTrial]) -> dict[str, Any]:

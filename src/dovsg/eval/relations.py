@@ -111,3 +111,67 @@ def wrong_edges(
                 }
             )
     return out
+
+
+def matched_edge_scores(
+    pred: SceneGraph, gt: SceneGraph, matching: Mapping[str, str]
+) -> dict[str, dict[str, Any]]:
+    """Relation scores on the edges whose both ends are matched (a diagnostic of the rules).
+
+    A predicted edge counts when its child and parent are matched (or the parent is the floor);
+    a ground-truth edge when its child and parent have a matched map object. What is left
+    judges only the rules: a matching failure (an oversized or split map object, a missed
+    instance) drops the edge from both sides instead of counting as a miss.
+    """
+    matched_gt = set(matching.values()) | {FLOOR_ID}
+    pred_m = SceneGraph(
+        pred.nodes,
+        {
+            c: e
+            for c, e in pred.edges.items()
+            if c in matching and (e.parent == FLOOR_ID or e.parent in matching)
+        },
+    )
+    gt_m = SceneGraph(
+        gt.nodes,
+        {c: e for c, e in gt.edges.items() if c in matched_gt and e.parent in matched_gt},
+    )
+    return relation_scores(pred_m, gt_m, matching)
+
+
+def edge_failures(
+    pred: SceneGraph, gt: SceneGraph, matching: Mapping[str, str]
+) -> dict[str, dict[str, int]]:
+    """Why edges are wrong or missed, counted per cause.
+
+    ``wrong`` (predicted edges not in the truth): ``child unmatched`` (the map object matches no
+    instance), ``parent unmatched``, ``rule`` (both ends matched, wrong parent or relation).
+    ``missed`` (true edges not predicted): ``child unmatched`` (no map object matches the
+    instance), ``parent unmatched``, ``rule``.
+    """
+    to_gt = {**matching, FLOOR_ID: FLOOR_ID}
+    from_gt = {g: p for p, g in to_gt.items()}
+    gt_edges = {(e.child, e.parent, e.relation.value) for e in gt.edges.values()}
+    wrong = {"child unmatched": 0, "parent unmatched": 0, "rule": 0}
+    for e in pred.edges.values():
+        key = (to_gt.get(e.child), to_gt.get(e.parent), e.relation.value)
+        if key in gt_edges:
+            continue
+        if e.child not in matching:
+            wrong["child unmatched"] += 1
+        elif e.parent not in to_gt:
+            wrong["parent unmatched"] += 1
+        else:
+            wrong["rule"] += 1
+    missed = {"child unmatched": 0, "parent unmatched": 0, "rule": 0}
+    for e in gt.edges.values():
+        child, parent = from_gt.get(e.child), from_gt.get(e.parent)
+        if child is None:
+            missed["child unmatched"] += 1
+        elif parent is None:
+            missed["parent unmatched"] += 1
+        else:
+            got = pred.edges.get(child)
+            if got is None or (got.parent, got.relation) != (parent, e.relation):
+                missed["rule"] += 1
+    return {"wrong": wrong, "missed": missed}

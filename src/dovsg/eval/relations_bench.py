@@ -14,9 +14,12 @@ Three parts, each reported separately:
 
 ``mapped`` builds the graph on the mapper's objects (oracle perception with its realism noise,
 noisy rendered depth) for the first ``mapped_rooms`` rooms; map objects are matched one-to-one
-to instances by voxel IoU >= 0.5 (the mapping benchmark's matching) and unmatched instances
-count as misses; ``mapped_iou25`` repeats it with IoU >= 0.25 as a diagnostic (map objects on
-noisy depth are ~1.5x larger than the instances, so many true pairs fall below 0.5).
+to instances (lifted with the same noisy depth, as in the mapping benchmark) by voxel IoU >= 0.5
+(the mapping benchmark's matching) and unmatched instances count as misses. Diagnostics beside
+it: ``mapped_iou25`` (the same at IoU >= 0.25), ``mapped_matched_edges`` (only edges whose
+both ends are matched: what the rules get wrong, matching failures left out) and
+``mapped_failures`` (wrong and missed edges counted by cause: child unmatched, parent
+unmatched, rule).
 ``sga``: local scene-graph accuracy after a change and the memory update
 (:mod:`dovsg.eval.local_sga`), per change level, on mapped objects: the trials of
 ``dovsg bench changes`` (one scan and oracle map per room, each trial one change observed from
@@ -34,12 +37,19 @@ import numpy as np
 
 from dovsg.config import Config
 from dovsg.eval.benchio import markdown_table
-from dovsg.eval.relations import RELATIONS, pooled, relation_scores, wrong_edges
+from dovsg.eval.relations import (
+    RELATIONS,
+    edge_failures,
+    matched_edge_scores,
+    pooled,
+    relation_scores,
+    wrong_edges,
+)
 from dovsg.graph import SceneGraph, build_graph, update_graph
 from dovsg.graph.layouts import Layout, kitchen
 from dovsg.graph.scene_graph import Node
 from dovsg.mapping.objects import MapObject
-from dovsg.types import Edge
+from dovsg.types import FLOOR_ID, Edge
 
 log = logging.getLogger(__name__)
 
@@ -75,18 +85,40 @@ def score_layouts(cfg: Config, n: int, seed: int) -> dict[str, Any]:
     return {"scores": pooled(scores), "layouts": n, "errors": errors[:20]}
 
 
+def observed_truth(gt: SceneGraph, observed: set[str]) -> SceneGraph:
+    """The ground-truth graph restricted to observed instances (and edges between them)."""
+    keep = observed | {FLOOR_ID}
+    return SceneGraph(
+        {n: gt.nodes[n] for n in gt.nodes if n in keep},
+        {c: e for c, e in gt.edges.items() if c in keep and e.parent in keep},
+    )
+
+
+def _scored_subgraph(pred: SceneGraph, matching: dict[str, str], gt_obs: SceneGraph) -> SceneGraph:
+    """Unmatched map objects' edges count (as wrong); matched ones where their truth scores."""
+    return SceneGraph(
+        pred.nodes,
+        {c: e for c, e in pred.edges.items() if c not in matching or matching[c] in gt_obs.edges},
+    )
+
+
 def _mapped_graph_scores(
     cfg: Config,
     views: list[tuple[Any, Any]],
     records: dict[int, dict[str, Any]],
     gt_id: dict[int, str],
-    truth: list[Any],
-    gt_obs: SceneGraph,
+    gt: SceneGraph,
     seed: int,
 ) -> dict[str, Any] | None:
-    """Map the room with the oracle perception on noisy depth; score its graph."""
+    """Map the room with the oracle perception on noisy depth; score its graph.
+
+    The instances are lifted with the same noisy depth the mapper saw (as ``dovsg bench
+    mapping`` does), so a map object and its instance cover the same space; lifting them with
+    the noise-free depth instead made every thin surface (a drawer front, a handle) about twice
+    as thick in the map as in the truth (voxel IoU 0.3-0.45: nothing matched).
+    """
     try:
-        from dovsg.eval.mapping_quality import score_map
+        from dovsg.eval.mapping_quality import ground_truth_instances, score_map
         from dovsg.mapping.run import map_frames
         from dovsg.perception.oracle import OraclePerception
         from dovsg.perception.text import build_text_encoder
@@ -111,36 +143,23 @@ def _mapped_graph_scores(
     )
     _, omap, _, _, _ = map_frames(frames, oracle.frame, cfg)
     pred = build_graph(omap, cfg)
-    scores = score_map(omap, truth)
-    matching = {oid: gt_id[iid] for oid, iid, _ in scores.matches if iid in gt_id}
-    to_gt = {**matching, "floor": "floor"}
-    # unmatched map objects count as wrong; matched ones only where their truth is scorable
-    scored = SceneGraph(
-        pred.nodes,
-        {c: e for c, e in pred.edges.items() if c not in matching or to_gt[c] in gt_obs.edges},
-    )
-    errs = wrong_edges(scored, gt_obs, matching)
-    # diagnostic: the same with a lenient match (noisy depth makes map objects ~1.5x larger)
-    loose = score_map(omap, truth, iou_threshold=0.25)
-    loose_match = {oid: gt_id[iid] for oid, iid, _ in loose.matches if iid in gt_id}
-    loose_to_gt = {**loose_match, "floor": "floor"}
-    loose_scored = SceneGraph(
-        pred.nodes,
-        {
-            c: e
-            for c, e in pred.edges.items()
-            if c not in loose_match or loose_to_gt[c] in gt_obs.edges
-        },
-    )
-    return {
-        "scores_iou25": relation_scores(loose_scored, gt_obs, loose_match),
-        "matched_iou25": len(loose_match),
-        "scores": relation_scores(scored, gt_obs, matching),
-        "objects": len(omap),
-        "matched": len(matching),
-        "exact_match": not errs and len(matching) == len(gt_obs) and len(pred) == len(gt_obs),
-        "errors": errs[:10],
-    }
+    truth = ground_truth_instances(zip(frames, masks, strict=True), records, cfg)
+    gt_obs = observed_truth(gt, {gt_id[t.instance] for t in truth if t.instance in gt_id})
+    out: dict[str, Any] = {"objects": len(omap), "instances": len(truth)}
+    for name, iou in (("", 0.5), ("_iou25", 0.25)):
+        sm = score_map(omap, truth, iou_threshold=iou)
+        matching = {oid: gt_id[iid] for oid, iid, _ in sm.matches if iid in gt_id}
+        scored = _scored_subgraph(pred, matching, gt_obs)
+        out[f"scores{name}"] = relation_scores(scored, gt_obs, matching)
+        out[f"matched{name}"] = len(matching)
+        if name:
+            continue
+        errs = wrong_edges(scored, gt_obs, matching)
+        out["scores_matched_edges"] = matched_edge_scores(scored, gt_obs, matching)
+        out["failures"] = edge_failures(scored, gt_obs, matching)
+        out["exact_match"] = not errs and len(matching) == len(gt_obs) and len(pred) == len(gt_obs)
+        out["errors"] = errs[:10]
+    return out
 
 
 def _sim_room(cfg: Config, room: str, seed: int, frames: int, mapped: bool) -> dict[str, Any]:
@@ -171,16 +190,12 @@ def _sim_room(cfg: Config, room: str, seed: int, frames: int, mapped: bool) -> d
         if t.instance in gt_id
     }
     pred = build_graph(objects, cfg)
-    observed = set(objects) | {"floor"}
-    gt_obs = SceneGraph(
-        {n: gt.nodes[n] for n in gt.nodes if n in observed},
-        {c: e for c, e in gt.edges.items() if c in observed and e.parent in observed},
-    )
+    gt_obs = observed_truth(gt, set(objects))
     # only children whose true parent was observed can be scored on observed objects
     scored = SceneGraph(pred.nodes, {c: e for c, e in pred.edges.items() if c in gt_obs.edges})
     s_obs = relation_scores(scored, gt_obs)
     errs = wrong_edges(scored, gt_obs)
-    m = _mapped_graph_scores(cfg, views, records, gt_id, truth, gt_obs, seed) if mapped else None
+    m = _mapped_graph_scores(cfg, views, records, gt_id, gt, seed) if mapped else None
     return {
         "mapped": m,
         "room": room,
@@ -213,6 +228,10 @@ def score_sim(
     return {
         "mapped": pooled([m["scores"] for m in mapped]) if mapped else None,
         "mapped_iou25": pooled([m["scores_iou25"] for m in mapped]) if mapped else None,
+        "mapped_matched_edges": pooled([m["scores_matched_edges"] for m in mapped])
+        if mapped
+        else None,
+        "mapped_failures": _sum_failures([m["failures"] for m in mapped]) if mapped else None,
         "mapped_room_exact_match": float(np.mean([m["exact_match"] for m in mapped]))
         if mapped
         else None,
@@ -221,6 +240,16 @@ def score_sim(
         "room_exact_match": float(np.mean([r["exact_match"] for r in out])) if out else None,
         "rooms": out,
     }
+
+
+def _sum_failures(items: list[dict[str, dict[str, int]]]) -> dict[str, dict[str, int]]:
+    out: dict[str, dict[str, int]] = {}
+    for f in items:
+        for side, causes in f.items():
+            for cause, n in causes.items():
+                out.setdefault(side, {}).setdefault(cause, 0)
+                out[side][cause] += n
+    return out
 
 
 def tiled(n: int, voxel: float) -> dict[str, MapObject]:
@@ -366,6 +395,8 @@ def run_relations_bench(
         "gt_objects_all": _strip(sim["all"]) if sim else None,
         "mapped": _strip(sim["mapped"]) if sim else None,
         "mapped_iou25": _strip(sim["mapped_iou25"]) if sim else None,
+        "mapped_matched_edges": _strip(sim["mapped_matched_edges"]) if sim else None,
+        "mapped_failures": sim["mapped_failures"] if sim else None,
         "sga": sga["sga"] if sga else None,
         "room_exact_match": {
             "gt_objects": sim["room_exact_match"] if sim else None,
@@ -385,7 +416,14 @@ def run_relations_bench(
 
 def markdown(res: dict[str, Any]) -> str:
     rows = []
-    for name in ("layouts", "gt_objects", "gt_objects_all", "mapped", "mapped_iou25"):
+    for name in (
+        "layouts",
+        "gt_objects",
+        "gt_objects_all",
+        "mapped",
+        "mapped_iou25",
+        "mapped_matched_edges",
+    ):
         block = res.get(name)
         for rel in RELATIONS:
             if block is None:
@@ -397,6 +435,14 @@ def markdown(res: dict[str, Any]) -> str:
     )
     exact = res["room_exact_match"]["gt_objects"]
     out += f"\nroom exact match (gt objects): {exact}\n\n"
+    fails = res.get("mapped_failures")
+    if fails:
+        out += "Why mapped-object edges fail (counts over the mapped rooms):\n\n"
+        out += markdown_table(
+            ["edges", *fails["wrong"].keys()],
+            [[side, *fails[side].values()] for side in ("wrong", "missed")],
+        )
+        out += "\n"
     sga = res.get("sga") or {}
     out += markdown_table(
         ["level", "local SGA (mapped, after change + update)", "paper SGA"],
