@@ -122,3 +122,29 @@ def test_update_stores_the_extended_index(tmp_path: Path, base, monkeypatch) -> 
     assert len(stored) == len(db) + 3
     assert stored.ids[len(db) :] == part.ids
     np.testing.assert_allclose(stored.poses[len(db) :], np.stack(VIEW_POSES))
+
+
+def test_joined_database_equals_its_materialised_arrays(base, extended) -> None:
+    """A joined index (segments) answers as the flat index its arrays describe, also joined
+    again (a memory after several updates)."""
+    out, _ = extended
+    more = extend_database(out, _frames([5], "late"), Config().reloc, ["v3-a"])
+    assert len(more) == 6 and more.ids[-1] == "v3-a"
+    flat = KeyframeDatabase.from_arrays(*more.to_arrays())
+    np.testing.assert_array_equal(flat.vlad_descriptors, more.vlad_descriptors)
+    np.testing.assert_array_equal(flat.poses, more.poses)
+    for k in range(len(more)):
+        for a, b in zip(flat.keypoints(k), more.keypoints(k), strict=True):
+            np.testing.assert_array_equal(a, b)
+    kfs = [5, 0, 3]
+    for s in range(len(Config().reloc.icp_voxel_sizes_m)):
+        a, b = flat.cloud(kfs, s), more.cloud(kfs, s)
+        np.testing.assert_array_equal(a.xyz, b.xyz)
+        np.testing.assert_array_equal(a.normals, b.normals)
+    # the same arrays, but one offset table per segment
+    assert more.nbytes() == pytest.approx(flat.nbytes(), rel=1e-3)
+    with pytest.raises(IndexError):
+        more.keypoints(6)
+    # the stored base's arrays are not copied into the joined index
+    assert np.shares_memory(more.keypoints(0)[2], base[0].keypoints(0)[2])
+    assert not np.shares_memory(flat.keypoints(0)[2], base[0].keypoints(0)[2])

@@ -108,8 +108,6 @@ def obsolete_in_view(
         # ours: a voxel centre floats up to half a voxel off its surface, so at grazing angles
         # the ray through it meets the surface centimetres behind (h / sin(angle)); a voxel the
         # view still observes a point at (within keep_radius voxels) is not seen through
-        pts, _ = backproject(depth, intr, mask=usable, pose=view.pose)
-        seen = VoxelSet.from_points(pts, size=th.voxel_size_m)
         # the observed points are one pixel footprint (z / f) apart, more on slanted surfaces:
         # the radius grows with depth (keep_footprints pixels), at least keep_radius_vox
         footprint = z[cand] / min(intr.fx, intr.fy)
@@ -118,6 +116,13 @@ def obsolete_in_view(
             th.keep_radius_vox,
             max(th.keep_radius_vox, th.keep_radius_max_vox),
         ).astype(np.int64)
+        pts, _ = backproject(depth, intr, mask=usable, pose=view.pose)
+        # only points within the largest radius of some candidate can keep it: voxelising
+        # the rest of the image (most of it, for a few candidates) changed nothing
+        reach = (float(radius.max()) + 1.0) * th.voxel_size_m
+        lo, hi = centres[cand].min(axis=0) - reach, centres[cand].max(axis=0) + reach
+        pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
+        seen = VoxelSet.from_points(pts, size=th.voxel_size_m)
         keep = np.zeros(cand.size, dtype=bool)
         cand_keys = point_keys(centres[cand], th.voxel_size_m)
         for r in np.unique(radius):

@@ -129,6 +129,7 @@ def update_objects(
     t2 = time.perf_counter()
     created = [oid for oid in new_map.ids() if oid not in before]
     created = [c for c in created if not absorb_duplicate(new_map, c, before, cfg)]
+    created = merge_new_duplicates(new_map, created, cfg)
     lost = [o for o in objects if o.id not in new_map]
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
     renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
@@ -292,6 +293,40 @@ def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
         return False
     absorb(best, objects.remove(oid))
     return True
+
+
+def merge_new_duplicates(objects: ObjectMap, created: Sequence[str], cfg: Config) -> list[str]:
+    """Fold each new object into a larger new one of the same label it overlaps (ours).
+
+    :func:`absorb_duplicate` only tests stored objects; two pieces of one new object (the
+    crate seen whole in one view and as a mask-jittered edge in another, each one detection)
+    would both be reported ``appeared``. Smallest first, by the same reach and share test.
+    Returns the created ids still in the map.
+    """
+    radius, need = cfg.change.duplicate_radius_vox, cfg.change.duplicate_overlap
+    order = sorted(created, key=lambda c: len(objects[c].voxels))
+    for k, cid in enumerate(order):
+        new = objects[cid]
+        if not len(new.voxels):
+            continue
+        lo, hi = new.voxels.bounds()
+        pad = radius * new.voxels.size
+        best, best_share = None, need
+        for other_id in order[k + 1 :]:
+            if other_id not in objects:
+                continue
+            other = objects[other_id]
+            if other.label != new.label or not len(other.voxels):
+                continue
+            olo, ohi = other.voxels.bounds()
+            if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
+                continue
+            share = float(new.voxels.has_neighbour(other.voxels, radius).mean())
+            if share >= best_share:
+                best, best_share = other, share
+        if best is not None:
+            absorb(best, objects.remove(cid))
+    return [c for c in created if c in objects]
 
 
 def absorb_resighted(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
@@ -472,9 +507,11 @@ def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
     if extra is None and not snapshot.keyframes:
         return NoKeyframes()
     if extra is not None:
-        db = KeyframeDatabase.from_arrays(*extra)
+        # the memory loads extras read-only: the database can view them without a copy
+        db = KeyframeDatabase.from_arrays(*extra, copy=False)
         parts = [
-            KeyframeDatabase.from_arrays(*snapshot.extras[k]) for k in reloc_parts(snapshot.extras)
+            KeyframeDatabase.from_arrays(*snapshot.extras[k], copy=False)
+            for k in reloc_parts(snapshot.extras)
         ]
         db = concat_databases(db, parts)
     else:

@@ -61,6 +61,36 @@ class Snapshot:
     extras: dict[str, tuple[Arrays, dict[str, Any]]] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
     version: int | None = None
+    # where each loaded extra's arrays came from (store root, blob), so that a commit of an
+    # unchanged extra reuses its blob instead of compressing hundreds of MB again to find the
+    # same hash; only trusted while the very same read-only arrays are still in place
+    origins: dict[int, StoredArrays] = field(default_factory=dict, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class StoredArrays:
+    """One loaded array bundle (made read-only) and the blob it was read from."""
+
+    root: Path
+    blob: str
+    bundle: Arrays
+    members: tuple[tuple[str, int], ...]
+
+    @classmethod
+    def of(cls, root: Path, blob: str, bundle: Arrays) -> StoredArrays:
+        for a in bundle.values():
+            a.setflags(write=False)
+        return cls(root, blob, bundle, tuple(sorted((k, id(v)) for k, v in bundle.items())))
+
+    def unchanged(self, root: Path, bundle: Arrays) -> bool:
+        """``bundle`` is the loaded one, untouched, and its blob is still in ``root``."""
+        return (
+            bundle is self.bundle
+            and root == self.root
+            and tuple(sorted((k, id(v)) for k, v in bundle.items())) == self.members
+            and not any(v.flags.writeable for v in bundle.values())
+            and (root / self.blob).is_file()
+        )
 
 
 @dataclass(frozen=True)
@@ -215,13 +245,14 @@ class MemoryStore:
             if keyframes:
                 for rec in comp["keyframes"]:
                     kfs.append(Keyframe.from_arrays(rec, self.blobs.get_arrays(rec["blob"]), where))
-            extras = {
-                name: (self.blobs.get_arrays(e["arrays"]), e["meta"])
-                for name, e in comp["extras"].items()
-            }
+            extras, origins = {}, {}
+            for name, e in comp["extras"].items():
+                arrays = self.blobs.get_arrays(e["arrays"])
+                origins[id(arrays)] = StoredArrays.of(self.root.resolve(), e["arrays"], arrays)
+                extras[name] = (arrays, e["meta"])
         except KeyError as exc:
             raise CorruptStoreError(f"{where}: manifest lacks {exc.args[0]!r}") from None
-        return Snapshot(objects, graph, kfs, extras, config, v)
+        return Snapshot(objects, graph, kfs, extras, config, v, origins)
 
     # ---- writing ----------------------------------------------------------------------
     @contextmanager
@@ -265,7 +296,7 @@ class MemoryStore:
                 "config": self.blobs.put_json(snap.config),
                 "keyframes": [self._put_keyframe(k) for k in snap.keyframes],
                 "extras": {
-                    name: {"arrays": self.blobs.put_arrays(arrs), "meta": _plain(meta, name)}
+                    name: {"arrays": self._put_extra(snap, arrs), "meta": _plain(meta, name)}
                     for name, (arrs, meta) in sorted(snap.extras.items())
                 },
             }
@@ -295,6 +326,12 @@ class MemoryStore:
             self._publish(version, manifest, graph_doc)
         snap.version = version
         return version
+
+    def _put_extra(self, snap: Snapshot, arrays: Arrays) -> str:
+        origin = snap.origins.get(id(arrays))
+        if origin is not None and origin.unchanged(self.root.resolve(), arrays):
+            return origin.blob
+        return self.blobs.put_arrays(arrays)
 
     def _put_keyframe(self, k: Keyframe) -> dict[str, Any]:
         # images compress poorly and dominate the size: store them uncompressed (fast)

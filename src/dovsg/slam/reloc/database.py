@@ -9,6 +9,7 @@ The arrays are read-only; relocalisation never changes the memory.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -30,6 +31,7 @@ from dovsg.types import Intrinsics, Pose, RGBDFrame
 
 FORMAT_VERSION = 1
 CLOUD_FIELDS = ("xyz", "rgb", "normals")
+PER_KEYFRAME = ("poses", "intrinsics", "global", "vlad")
 
 
 class KeyframeDatabaseError(DovsgError):
@@ -47,8 +49,17 @@ def _offsets(counts: Sequence[int]) -> NDArray[np.int64]:
     return np.concatenate([[0], np.cumsum(np.asarray(counts, dtype=np.int64))]).astype(np.int64)
 
 
-def keyframe_cloud(frame: RGBDFrame, voxel: float, cfg: RelocConfig) -> KeyframeCloud:
-    """World points of one frame at one voxel size, normals oriented towards its camera."""
+def keyframe_clouds(
+    frame: RGBDFrame, voxels: Sequence[float], cfg: RelocConfig
+) -> list[KeyframeCloud]:
+    """World points of one frame at every voxel size, normals oriented towards its camera.
+
+    Normals are estimated once, at the finest voxel (radius ``icp_normal_radius_factor`` x
+    voxel), and the coarser clouds are voxel averages of the finest one (points, colours and
+    normals averaged, normals renormalised). Estimating them again at every scale from the
+    full-resolution points cost three neighbour searches per keyframe and gave nearly the
+    same surfaces: the ICP target is voxel-averaged the same way after its crop anyway.
+    """
     import open3d as o3d
 
     assert frame.pose is not None
@@ -56,26 +67,42 @@ def keyframe_cloud(frame: RGBDFrame, voxel: float, cfg: RelocConfig) -> Keyframe
     pts, flat = backproject(depth, frame.intrinsics, mask=~frame.excluded_mask, pose=frame.pose)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.colors = o3d.utility.Vector3dVector(frame.rgb.reshape(-1, 3)[flat] / 255.0)
-    pcd = pcd.voxel_down_sample(voxel)
-    pcd.estimate_normals(
+    finest = min(float(v) for v in voxels)
+    fine = pcd.voxel_down_sample(finest)
+    fine.estimate_normals(
         o3d.geometry.KDTreeSearchParamHybrid(
-            radius=cfg.icp_normal_radius_factor * voxel, max_nn=cfg.icp_normal_max_nn
+            radius=cfg.icp_normal_radius_factor * finest, max_nn=cfg.icp_normal_max_nn
         )
     )
-    pcd.orient_normals_towards_camera_location(frame.pose[:3, 3])
-    return KeyframeCloud(
-        np.asarray(pcd.points, dtype=np.float32),
-        np.asarray(pcd.colors, dtype=np.float32),
-        np.asarray(pcd.normals, dtype=np.float32),
-    )
+    fine.orient_normals_towards_camera_location(frame.pose[:3, 3])
+    out = []
+    for voxel in voxels:
+        cloud = fine if float(voxel) == finest else fine.voxel_down_sample(float(voxel))
+        if cloud is not fine:
+            cloud.normalize_normals()
+        out.append(
+            KeyframeCloud(
+                np.asarray(cloud.points, dtype=np.float32),
+                np.asarray(cloud.colors, dtype=np.float32),
+                np.asarray(cloud.normals, dtype=np.float32),
+            )
+        )
+    return out
 
 
 class KeyframeDatabase:
     """Immutable set of keyframes; build with :meth:`build`, save with :meth:`to_arrays`."""
 
-    def __init__(self, arrays: dict[str, NDArray[Any]], meta: dict[str, Any]) -> None:
+    def __init__(
+        self, arrays: dict[str, NDArray[Any]], meta: dict[str, Any], *, copy: bool = True
+    ) -> None:
+        """``copy=False`` keeps read-only views of ``arrays`` (the caller hands them over and
+        must not change them: e.g. freshly built or loaded read-only from the memory), which
+        saves copying a few hundred MB per load of a large index."""
         self._check(arrays, meta)
-        self._a = {k: np.array(v, copy=True) for k, v in arrays.items()}
+        self._a = {
+            k: np.array(v, copy=True) if copy else np.asarray(v).view() for k, v in arrays.items()
+        }
         for v in self._a.values():
             v.setflags(write=False)
         self._meta: dict[str, Any] = {
@@ -85,11 +112,58 @@ class KeyframeDatabase:
             "thumbnail_size": [int(s) for s in meta["thumbnail_size"]],
             "descriptor": "rootsift",
         }
+        # the ragged arrays (keypoints, clouds) live in segments: one for a built or loaded
+        # database, one per joined part (see :meth:`joined`)
+        self._segments: list[dict[str, NDArray[Any]]] = [
+            {k: v for k, v in self._a.items() if k.startswith(("kp_", "cloud"))}
+        ]
+        self._starts: list[int] = [0]
+
+    @classmethod
+    def joined(cls, base: KeyframeDatabase, parts: Sequence[KeyframeDatabase]) -> KeyframeDatabase:
+        """``base``'s keyframes followed by each part's, without copying keypoints or clouds.
+
+        Parts must be described with ``base``'s vocabulary and voxel sizes. Only the small
+        per-keyframe arrays (poses, descriptors) are concatenated; the ragged arrays stay in
+        their parts, so joining an index of hundreds of MB with an update's few keyframes costs
+        what the new keyframes cost, not a copy of the index.
+        """
+        dbs = [base, *parts]
+        for part in parts:
+            if part.voxel_sizes_m != base.voxel_sizes_m:
+                raise KeyframeDatabaseError("a keyframe part has other ICP voxel sizes")
+            if not np.array_equal(part.vocabulary, base.vocabulary):
+                raise KeyframeDatabaseError("a keyframe part was described with another vocabulary")
+        out = cls.__new__(cls)
+        out._meta = {**base._meta, "ids": [i for db in dbs for i in db._meta["ids"]]}
+        small = {
+            k: np.concatenate([db._a[k].astype(base._a[k].dtype, copy=False) for db in dbs])
+            for k in PER_KEYFRAME
+        }
+        out._a = {**small, "vocabulary": base._a["vocabulary"]}
+        for v in out._a.values():
+            v.setflags(write=False)
+        out._segments, out._starts = [], []
+        count = 0
+        for db in dbs:
+            for seg, start in zip(db._segments, db._starts, strict=True):
+                out._segments.append(seg)
+                out._starts.append(count + start)
+            count += len(db)
+        return out
 
     # ---- construction -----------------------------------------------------------------
     @classmethod
-    def build(cls, frames: Iterable[RGBDFrame], cfg: RelocConfig) -> KeyframeDatabase:
-        """Compute every keyframe's features; frames must carry their (world) poses."""
+    def build(
+        cls,
+        frames: Iterable[RGBDFrame],
+        cfg: RelocConfig,
+        vocabulary: NDArray[np.float32] | None = None,
+    ) -> KeyframeDatabase:
+        """Compute every keyframe's features; frames must carry their (world) poses.
+
+        The VLAD vocabulary is trained on these keyframes' descriptors unless one is given
+        (new keyframes of an existing database are described with its vocabulary)."""
         size = (int(cfg.global_thumbnail_size[0]), int(cfg.global_thumbnail_size[1]))
         voxels = [float(v) for v in cfg.icp_voxel_sizes_m]
         ids: list[str] = []
@@ -118,16 +192,17 @@ class KeyframeDatabase:
             kp_desc.append(feats.desc[ok])
             kp_xyz.append(xyz[ok].astype(np.float32))
             kp_counts.append(int(ok.sum()))
-            for s, voxel in enumerate(voxels):
-                clouds[s].append(keyframe_cloud(frame, voxel, cfg))
+            for s, cloud in enumerate(keyframe_clouds(frame, voxels, cfg)):
+                clouds[s].append(cloud)
         if not ids:
             raise KeyframeDatabaseError("no keyframes given")
-        vocabulary = train_vocabulary(np.concatenate(all_desc), int(cfg.vlad_words))
+        if vocabulary is None:
+            vocabulary = train_vocabulary(np.concatenate(all_desc), int(cfg.vlad_words))
         arrays: dict[str, NDArray[Any]] = {
             "poses": np.stack(poses),
             "intrinsics": np.asarray(intr_rows, dtype=np.float64),
             "global": np.stack(glob).astype(np.float32),
-            "vocabulary": vocabulary,
+            "vocabulary": np.array(vocabulary),  # a given one may be the caller's: copy (small)
             "vlad": np.stack([vlad(d, vocabulary) for d in all_desc]),
             "kp_offsets": _offsets(kp_counts),
             "kp_uv": np.concatenate(kp_uv).astype(np.float32),
@@ -139,18 +214,40 @@ class KeyframeDatabase:
             for name in CLOUD_FIELDS:
                 arrays[f"cloud{s}_{name}"] = np.concatenate([getattr(c, name) for c in per_frame])
         meta = {"ids": ids, "voxel_sizes_m": voxels, "thumbnail_size": list(size)}
-        return cls(arrays, meta)
+        return cls(arrays, meta, copy=False)
 
     # ---- persistence contract ---------------------------------------------------------
-    def to_arrays(self) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
-        """Plain arrays and JSON-able metadata (copies) that :meth:`from_arrays` restores."""
-        return {k: v.copy() for k, v in self._a.items()}, {
+    def to_arrays(self, copy: bool = True) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
+        """Plain arrays and JSON-able metadata that :meth:`from_arrays` restores: copies, or
+        with ``copy=False`` the database's own read-only arrays (a joined database's ragged
+        arrays are concatenated here, once)."""
+        arrays = self._a if len(self._segments) == 1 else {**self._a, **self._ragged_joined()}
+        return {k: v.copy() if copy else v for k, v in arrays.items()}, {
             k: list(v) if isinstance(v, list) else v for k, v in self._meta.items()
         }
 
+    def _ragged_joined(self) -> dict[str, NDArray[Any]]:
+        prefixes = [("kp", ("uv", "desc", "xyz"))]
+        prefixes += [(f"cloud{s}", CLOUD_FIELDS) for s in range(len(self.voxel_sizes_m))]
+        out: dict[str, NDArray[Any]] = {}
+        for prefix, fields in prefixes:
+            offsets = [self._segments[0][f"{prefix}_offsets"]]
+            for seg in self._segments[1:]:
+                offsets.append(seg[f"{prefix}_offsets"][1:] + offsets[-1][-1])
+            out[f"{prefix}_offsets"] = np.concatenate(offsets)
+            for name in fields:
+                key = f"{prefix}_{name}"
+                dtype = self._segments[0][key].dtype
+                out[key] = np.concatenate(
+                    [seg[key].astype(dtype, copy=False) for seg in self._segments]
+                )
+        return out
+
     @classmethod
-    def from_arrays(cls, arrays: dict[str, NDArray[Any]], meta: dict[str, Any]) -> KeyframeDatabase:
-        return cls(arrays, meta)
+    def from_arrays(
+        cls, arrays: dict[str, NDArray[Any]], meta: dict[str, Any], *, copy: bool = True
+    ) -> KeyframeDatabase:
+        return cls(arrays, meta, copy=copy)
 
     @staticmethod
     def _check(arrays: dict[str, NDArray[Any]], meta: dict[str, Any]) -> None:
@@ -223,17 +320,27 @@ class KeyframeDatabase:
 
     def keypoints(self, k: int) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]:
         """(uv, descriptors, world points) of keyframe ``k``."""
-        lo, hi = self._a["kp_offsets"][k], self._a["kp_offsets"][k + 1]
-        return self._a["kp_uv"][lo:hi], self._a["kp_desc"][lo:hi], self._a["kp_xyz"][lo:hi]
+        seg, j = self._locate(k)
+        lo, hi = seg["kp_offsets"][j], seg["kp_offsets"][j + 1]
+        return seg["kp_uv"][lo:hi], seg["kp_desc"][lo:hi], seg["kp_xyz"][lo:hi]
 
     def cloud(self, keyframes: Sequence[int], scale: int) -> KeyframeCloud:
         """The union of the given keyframes' clouds at ICP scale index ``scale``."""
-        off = self._a[f"cloud{scale}_offsets"]
-        parts = {
-            name: [self._a[f"cloud{scale}_{name}"][off[k] : off[k + 1]] for k in keyframes]
-            for name in CLOUD_FIELDS
-        }
+        parts: dict[str, list[NDArray[Any]]] = {name: [] for name in CLOUD_FIELDS}
+        for k in keyframes:
+            seg, j = self._locate(int(k))
+            off = seg[f"cloud{scale}_offsets"]
+            for name in CLOUD_FIELDS:
+                parts[name].append(seg[f"cloud{scale}_{name}"][off[j] : off[j + 1]])
         return KeyframeCloud(*(np.concatenate(parts[name]) for name in CLOUD_FIELDS))
 
+    def _locate(self, k: int) -> tuple[dict[str, NDArray[Any]], int]:
+        """The segment holding keyframe ``k`` and ``k``'s index inside it."""
+        if not 0 <= k < len(self):
+            raise IndexError(f"keyframe {k} of {len(self)}")
+        i = bisect.bisect_right(self._starts, k) - 1
+        return self._segments[i], k - self._starts[i]
+
     def nbytes(self) -> int:
-        return int(sum(v.nbytes for v in self._a.values()))
+        unique = {id(v): v for d in (self._a, *self._segments) for v in d.values()}
+        return int(sum(v.nbytes for v in unique.values()))
