@@ -256,6 +256,16 @@ class MappingConfig:
         "a voxel seen equally often by two objects goes to: smaller (object) | detections "
         "(more; 4 rooms: overseg 0.036 vs 0.022, recall 0.964 vs 0.971)",
     )
+    dbscan_coarse_above: int = param(
+        8000,
+        "ours: issue 6 speed",
+        "DBSCAN of a set with more voxels (a close view of furniture) runs on 2 cm cells; 0 = off",
+    )
+    assoc_geo_sample: int = param(
+        2048,
+        "ours: issue 6 speed",
+        "s_geo of bigger detections from an even sample of this many voxels (sd <= 1.1 %); 0 = all",
+    )
     lift_edge_jump_m: float = param(0.03, "ours", "a depth step this large is a silhouette")
     lift_edge_margin_px: int = param(
         0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"

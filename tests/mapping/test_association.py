@@ -115,3 +115,30 @@ def test_box_prefilter_does_not_change_the_geometric_score() -> None:
         assert fast == pytest.approx(plain, abs=1e-12)
     far = VoxelSet.from_points(np.full((5, 3), 2.0), size=0.01)
     assert hash_geometric(det, far, 1, det.centres(), voxel_extent(far)) == 0.0
+
+
+def test_any_neighbour_equals_the_neighbour_counts() -> None:
+    from dovsg.mapping.association import any_neighbour
+
+    rng = np.random.default_rng(7)
+    a = VoxelSet.from_points(rng.uniform(0, 0.3, (2000, 3)), size=0.01)
+    b = VoxelSet.from_points(rng.uniform(0.2, 0.5, (2000, 3)), size=0.01)
+    for r in (1, 2):
+        assert np.array_equal(any_neighbour(a.keys, b.keys, r), a.has_neighbour(b, r))
+    assert not any_neighbour(a.keys, np.zeros(0, np.int64), 1).any()
+
+
+def test_sampled_geometric_score_is_close_to_the_full_one() -> None:
+    from dovsg.mapping.association import geometry_sample
+
+    rng = np.random.default_rng(8)
+    det = VoxelSet.from_points(rng.uniform(0, 0.6, (40000, 3)), size=0.01)
+    obj = VoxelSet.from_points(rng.uniform(0.3, 0.9, (40000, 3)), size=0.01)
+    probe = geometry_sample(det, 2048)
+    assert len(probe) == 2048 and np.isin(probe.keys, det.keys).all()
+    assert geometry_sample(det, 0) is det and geometry_sample(probe, 4096) is probe
+    full = hash_geometric(det, obj, 1)
+    box = voxel_extent(obj)
+    sampled = hash_geometric(probe, obj, 1, probe.centres(), box)
+    assert 0.05 < full < 0.95
+    assert abs(sampled - full) < 0.03

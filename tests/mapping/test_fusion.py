@@ -162,3 +162,17 @@ def test_ownership_tie_rules_differ_when_the_smaller_object_has_fewer_detections
         assert m[winner].voxels.contains_keys(bottle_vox.keys).all()
     with pytest.raises(ValueError):
         resolve_ownership(_map(), "largest")
+
+
+def test_add_view_equals_the_voxel_union() -> None:
+    from dovsg.mapping.fusion import add_view
+
+    rng = np.random.default_rng(9)
+    obj = VoxelSet.from_points(rng.uniform(0, 0.3, (3000, 3)), rng.uniform(0, 1, (3000, 3)))
+    view = VoxelSet.from_points(rng.uniform(0.2, 0.4, (2000, 3)), rng.uniform(0, 1, (2000, 3)))
+    for a, b in ((obj, view), (obj, obj), (VoxelSet.empty(0.01), view), (obj, obj.select([0]))):
+        got, want = add_view(a, b), a.union(b)
+        assert np.array_equal(got.keys, want.keys)
+        assert np.array_equal(got.counts, want.counts)
+        assert np.allclose(got.colours, want.colours, atol=1e-5)
+        assert not got.keys.flags.writeable

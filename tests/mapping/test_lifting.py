@@ -134,3 +134,78 @@ def test_mask_voxels_equal_the_whole_image_back_projection(synthetic) -> None:
             ppv = 0.0 if stride == 1 else 0.01 * frame.intrinsics.fx / (far * 2.5)
             got = mask_voxels(frame, mask, 0.01, 0.1, 5.0, ppv)
             assert got.equals(ref)
+
+
+def test_grid_dbscan_equals_the_kd_tree_dbscan() -> None:
+    from dovsg.mapping.lifting import _grid_cluster, _tree_cluster
+
+    rng = np.random.default_rng(5)
+    cfg = MappingConfig()
+    compared = 0
+    for side in (8, 12, 20, 30):
+        ijk = np.unique(rng.integers(0, side, size=(1200, 3)), axis=0)
+        grid = _grid_cluster(ijk, cfg)
+        if grid is None:  # eps beyond the grid's radius: the caller goes coarser
+            continue
+        assert np.array_equal(grid, _tree_cluster(ijk, cfg))
+        compared += 1
+    assert compared >= 2
+
+
+def _sheet(n: int, z: int = 0) -> np.ndarray:
+    g = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)
+    return np.concatenate([g, np.full((g.shape[0], 1), z)], axis=1)
+
+
+def test_large_sets_denoise_on_coarse_cells() -> None:
+    # a 100 x 100 sheet (10^4 voxels, over dbscan_coarse_above) and a speck 2 m away
+    speck = np.array([[200, 200, 50], [201, 200, 50], [200, 201, 50]])
+    ijk = np.concatenate([_sheet(100), speck])
+    vs = VoxelSet.from_points((ijk + 0.5) * 0.01, size=0.01)
+    cfg = MappingConfig()
+    assert len(vs) > cfg.dbscan_coarse_above
+    out = denoise_voxels(vs, cfg)
+    assert len(out) == 10_000 and np.all(out.centres()[:, 2] < 0.01)
+    fine = denoise_voxels(vs, MappingConfig(dbscan_coarse_above=0))
+    assert fine.equals(out)
+
+
+def test_sparse_bleed_is_denoised_on_coarse_cells() -> None:
+    # a sheet plus a thin line of bleed far behind it: the line's 10th neighbour is 5 voxels
+    # away, beyond the 1 cm grid's radius, and the box is mostly empty
+    line = np.stack([np.arange(0, 400, 1), np.full(400, 150), np.full(400, 120)], axis=1)
+    ijk = np.concatenate([_sheet(40), line])
+    vs = VoxelSet.from_points((ijk + 0.5) * 0.01, size=0.01)
+    out = denoise_voxels(vs, MappingConfig())
+    assert len(out) == 1600 and np.all(out.centres()[:, 2] < 0.01)
+
+
+def test_one_pixel_per_voxel_keeps_the_voxel_set(synthetic) -> None:
+    frames, masks = synthetic
+    for k in (0, 3):
+        frame = frames[k]
+        for iid in np.unique(masks[k]):
+            mask = masks[k] == iid
+            for ppv in (0.0, 2.0):
+                full = mask_voxels(frame, mask, 0.01, 0.1, 5.0, ppv)
+                one = mask_voxels(frame, mask, 0.01, 0.1, 5.0, ppv, one_per_view=True)
+                # the same voxels (up to points within rounding of a face), one count each
+                same = np.isin(one.keys, full.keys).mean()
+                assert same > 0.999 and abs(len(one) - len(full)) <= max(2, len(full) // 1000)
+                assert np.all(one.counts == 1)
+                assert np.all((one.colours >= 0) & (one.colours <= 1))
+
+
+def test_first_pixels_keep_one_pixel_of_every_voxel() -> None:
+    from dovsg.mapping.lifting import first_pixels
+
+    rng = np.random.default_rng(6)
+    h, w = 12, 16
+    for stride in (1, 2):
+        flat = np.flatnonzero(rng.uniform(size=h * w) < 0.8)
+        v, u = np.divmod(flat, w)
+        flat = flat[(u % stride == 0) & (v % stride == 0)]
+        keys = rng.integers(0, 6, size=flat.shape[0])  # few voxels, many pixels each
+        keep = first_pixels(keys, flat, w, h, stride)
+        assert set(keys[keep].tolist()) == set(keys.tolist())
+        assert keep.sum() < keep.size

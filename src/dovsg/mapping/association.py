@@ -4,7 +4,9 @@ For detection i and map object j whose 3-D boxes intersect:
 
 - ``s_geo`` = share of the detection's voxels with a voxel of the object within one voxel
   (Chebyshev, the 27-neighbourhood): a sorted-key lookup in the voxel hash, O(n log m) per
-  pair and no tree to build;
+  pair and no tree to build. Detections above ``mapping.assoc_geo_sample`` voxels are scored
+  on an even sample of that many (ours: the share's error stays ~1 %, the cost stops growing
+  with the view);
 - ``s_vis``, ``s_text`` = (cos + 1) / 2 of the unit features (the paper's normalisation);
 - ``s = w_g s_geo + w_v s_vis + w_t s_text`` (0.5 / 0.4 / 0.1).
 
@@ -39,7 +41,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from dovsg.config import MappingConfig
-from dovsg.geometry.voxels import VoxelSet
+from dovsg.geometry.voxels import VoxelError, VoxelSet, column_offsets
 from dovsg.mapping.lifting import LiftedDetection
 from dovsg.mapping.objects import MapObject
 
@@ -105,6 +107,24 @@ def boxes_overlap(
     return np.flatnonzero(hit)
 
 
+def any_neighbour(
+    keys: NDArray[np.int64], target: NDArray[np.int64], radius: int
+) -> NDArray[np.bool_]:
+    """(len(keys),) bool: a key of ``target`` (sorted, unique) within ``radius`` voxels
+    (Chebyshev) of each key. Voxels differing only in k have consecutive keys, so each of the
+    (2r+1)^2 neighbour columns is one key range, tested with one sorted search."""
+    hit = np.zeros(keys.shape[0], dtype=bool)
+    if not target.size or not keys.size:
+        return hit
+    last = target.shape[0] - 1
+    for delta in column_offsets(radius).tolist():
+        q = keys + delta
+        at = np.minimum(np.searchsorted(target, q - radius), last)
+        found = target[at]
+        hit |= (found >= q - radius) & (found <= q + radius)
+    return hit
+
+
 def hash_geometric(
     det: VoxelSet,
     obj: VoxelSet,
@@ -121,14 +141,28 @@ def hash_geometric(
     n = len(det)
     if not n:
         return 0.0
+    if not np.isclose(det.size, obj.size, rtol=0, atol=1e-12):
+        raise VoxelError(f"voxel sizes differ: {det.size} m vs {obj.size} m")
     if det_centres is None or obj_box is None:
-        return float(det.has_neighbour(obj, radius).mean())
+        return float(any_neighbour(det.keys, obj.keys, radius).mean())
     grow = radius * det.size
     near = np.all((det_centres >= obj_box[0] - grow) & (det_centres <= obj_box[1] + grow), axis=1)
     if not near.any():
         return 0.0
-    sub = det if near.all() else det.select(near)
-    return float(sub.has_neighbour(obj, radius).sum()) / n
+    keys = det.keys if near.all() else det.keys[near]
+    return float(any_neighbour(keys, obj.keys, radius).sum()) / n
+
+
+def geometry_sample(det: VoxelSet, sample: int) -> VoxelSet:
+    """An evenly strided ``sample`` of a detection's voxels (all of them when it has fewer).
+
+    s_geo is a share, so a sample estimates it with standard deviation <= 0.5 / sqrt(sample)
+    (1.1 % at 2048) at a cost that no longer grows with the detection (ours): a close view of
+    a table holds 3 x 10^4 voxels, and the association threshold is not that sharp.
+    """
+    if sample <= 0 or len(det) <= sample:
+        return det
+    return det.select(np.linspace(0, len(det) - 1, sample).astype(np.int64))
 
 
 def bruteforce_geometric(det: VoxelSet, obj: VoxelSet, radius: int) -> float:
@@ -152,7 +186,8 @@ def score_matrix(
     for i, det in enumerate(dets):
         if method == "hash":
             cand = boxes_overlap(det.lo, det.hi, table, margin)
-            centres = det.voxels.centres() if len(cand) else None
+            probe = geometry_sample(det.voxels, cfg.assoc_geo_sample)
+            centres = probe.centres() if len(cand) else None
         else:  # the baseline looks at every object
             cand = np.arange(len(table))
         for j in cand:
@@ -164,7 +199,7 @@ def score_matrix(
                 continue  # gated before the geometry, in both methods
             if method == "hash":
                 geo = hash_geometric(
-                    det.voxels,
+                    probe,
                     obj.voxels,
                     cfg.nn_radius_voxels,
                     centres,

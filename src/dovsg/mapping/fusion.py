@@ -15,10 +15,13 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import MappingConfig
+from dovsg.geometry.voxels import VoxelError, VoxelSet, sorted_lookup
 from dovsg.mapping.association import combine, feature_similarity
 from dovsg.mapping.lifting import LiftedDetection, denoise_voxels, voxel_extent
 from dovsg.mapping.objects import MapObject, ObjectMap
@@ -55,12 +58,53 @@ def new_object(oid: str, det: LiftedDetection) -> MapObject:
     )
 
 
+def add_view(obj: VoxelSet, view: VoxelSet) -> VoxelSet:
+    """``obj.union(view)`` for a view that is small next to the object, or mostly inside it.
+
+    Only the shared voxels are re-averaged (float32, count-weighted) and the new ones are
+    inserted into the sorted arrays: the cost is one sorted search of the view plus a copy
+    of the object, with no float64 pass over the whole object (ours, for furniture that
+    gains a 3 x 10^4-voxel view every frame).
+    """
+    if not np.isclose(obj.size, view.size, rtol=0, atol=1e-12):
+        raise VoxelError(f"voxel sizes differ: {obj.size} m vs {view.size} m")
+    if not len(obj):
+        return view
+    found, idx = sorted_lookup(obj.keys, view.keys)
+    shared = idx[found]
+    counts = obj.counts.copy()
+    colours = obj.colours.copy()
+    mine = obj.counts[shared].astype(np.float32)[:, None]
+    theirs = view.counts[found].astype(np.float32)[:, None]
+    colours[shared] = (colours[shared] * mine + view.colours[found] * theirs) / (mine + theirs)
+    counts[shared] += view.counts[found]
+    new = np.flatnonzero(~found)
+    if not new.size:
+        return VoxelSet(_frozen(obj.keys), _frozen(colours), _frozen(counts), obj.size)
+    # the merged arrays: the new voxels go to their sorted places, the old ones fill the rest
+    at = np.searchsorted(obj.keys, view.keys[new]) + np.arange(new.size)
+    old = np.ones(len(obj) + new.size, dtype=bool)
+    old[at] = False
+    keys = np.empty(old.shape[0], dtype=np.int64)
+    keys[at], keys[old] = view.keys[new], obj.keys
+    merged_counts = np.empty(old.shape[0], dtype=np.int64)
+    merged_counts[at], merged_counts[old] = view.counts[new], counts
+    merged_colours = np.empty((old.shape[0], 3), dtype=np.float32)
+    merged_colours[at], merged_colours[old] = view.colours[new], colours
+    return VoxelSet(_frozen(keys), _frozen(merged_colours), _frozen(merged_counts), obj.size)
+
+
+def _frozen(a: NDArray[Any]) -> NDArray[Any]:
+    a.flags.writeable = False
+    return a
+
+
 def fuse(obj: MapObject, det: LiftedDetection) -> None:
     """Fold one detection into ``obj`` (in place)."""
     n = obj.n_detections
     obj.visual_feature = _weighted_mean(obj.visual_feature, n, det.visual_feature, 1)
     obj.text_feature = _weighted_mean(obj.text_feature, n, det.text_feature, 1)
-    obj.voxels = obj.voxels.union(det.voxels)
+    obj.voxels = add_view(obj.voxels, det.voxels)
     obj.n_detections = n + 1
     obj.label_votes[det.label] = obj.label_votes.get(det.label, 0.0) + float(det.score)
     obj.label = top_label(obj.label_votes, obj.label)

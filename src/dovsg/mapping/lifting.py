@@ -23,7 +23,16 @@ from scipy.spatial import cKDTree
 
 from dovsg.config import MappingConfig
 from dovsg.geometry.filters import depth_edge_mask
-from dovsg.geometry.voxels import VoxelSet
+from dovsg.geometry.voxels import (
+    BITS,
+    INDEX_MAX,
+    INDEX_MIN,
+    OFFSET,
+    VoxelError,
+    VoxelSet,
+    pack,
+    unpack,
+)
 from dovsg.types import RGBDFrame
 
 
@@ -65,11 +74,25 @@ EPS_SAMPLE = 4096
 """Points whose k-th neighbour distance estimates eps (ours): a percentile needs a sample,
 not every point; the tree still holds all points, so each sampled distance is exact."""
 
+STRIDE_SAMPLE = 8192
+"""Pixels whose depth percentile picks a mask's lifting stride (an even sample, ours)."""
+
 GRID_MAX_CELLS = 8_000_000
 """Largest padded bounding box (in voxels) indexed densely by :func:`grid_pairs`."""
 
 GRID_MAX_RADIUS = 4
-"""Largest DBSCAN radius (voxels) done on the grid; wider ones fall back to the k-d tree."""
+"""Largest DBSCAN radius (voxels) done on the 1 cm grid; wider ones go to 2 cm cells."""
+
+COARSE_MAX_RADIUS = 8
+"""Largest radius (cells) on the 2 cm grid: a thin line of bleed has its 10th neighbour 5
+cells away at any cell size; wider ones fall back to the k-d tree on the 1 cm voxels."""
+
+SPARSE_CELLS_PER_POINT = 64
+"""A 1 cm box with more cells per voxel than this (a detection with bleed metres away) is
+denoised on 2 cm cells: the dense index would cost more than the points."""
+
+PAIR_CHUNK_CELLS = 1 << 15
+"""Cells gathered at once when listing neighbour pairs of small sets (wide radii)."""
 
 
 def adaptive_eps(
@@ -84,10 +107,7 @@ def adaptive_eps(
     k = min(knn, pts.shape[0] - 1)
     if k < 1:
         return 0.0
-    query = pts
-    if sample > 0 and pts.shape[0] > sample:
-        query = pts[np.linspace(0, pts.shape[0] - 1, sample).astype(np.int64)]
-    dist, _ = cKDTree(pts).query(query, k=k + 1)
+    dist, _ = cKDTree(pts).query(pts[_sample_rows(pts.shape[0], sample)], k=k + 1)
     return float(np.percentile(dist[:, k], percentile))
 
 
@@ -139,6 +159,76 @@ def stencil(radius: float) -> NDArray[np.int64]:
     return o[first > 0]
 
 
+class _Grid:
+    """A dense index of grid points: their padded bounding box as a flat array of rows.
+
+    The padding (``pad`` cells on every side) keeps every offset up to ``pad`` inside the
+    box, so a neighbour lookup is ``table[flat + delta]`` with no bounds test and no wrap.
+    """
+
+    def __init__(self, ijk: NDArray[np.int64], pad: int) -> None:
+        lo = ijk.min(axis=0) - pad
+        dims = ijk.max(axis=0) - lo + 1 + pad
+        self.strides = np.array([dims[1] * dims[2], dims[2], 1], dtype=np.int64)
+        self.flat = (ijk - lo) @ self.strides
+        self.table = np.full(int(np.prod(dims)), -1, dtype=np.int32)
+        self.table[self.flat] = np.arange(ijk.shape[0], dtype=np.int32)
+
+    @staticmethod
+    def fits(ijk: NDArray[np.int64], pad: int, cells_per_point: float = np.inf) -> bool:
+        """Whether the padded box holds at most :data:`GRID_MAX_CELLS` cells and at most
+        ``cells_per_point`` per point."""
+        dims = ijk.max(axis=0) - ijk.min(axis=0) + 1 + 2 * pad
+        cells = float(np.prod(dims.astype(np.float64)))
+        return cells <= min(GRID_MAX_CELLS, cells_per_point * ijk.shape[0])
+
+    def knn_distance(self, rows: NDArray[np.int64], k: int, radius: int) -> NDArray[np.float64]:
+        """Distance of each of ``rows`` to its ``k``-th nearest other point (inf beyond
+        ``radius``): occupied cells are counted shell by shell of equal squared distance,
+        and a point leaves the loop once it has ``k`` neighbours. Exact on the grid."""
+        r = np.arange(-radius, radius + 1, dtype=np.int64)
+        o = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+        d2 = (o * o).sum(axis=1)
+        keep = (d2 > 0) & (d2 <= radius * radius)
+        o, d2 = o[keep], d2[keep]
+        delta = o @ self.strides
+        out = np.full(rows.shape[0], np.inf)
+        count = np.zeros(rows.shape[0], dtype=np.int64)
+        active = np.arange(rows.shape[0])
+        for shell in np.unique(d2).tolist():
+            if not active.size:
+                break
+            at = self.flat[rows[active]]
+            hits = self.table[at[:, None] + delta[d2 == shell][None, :]] >= 0
+            count[active] += hits.sum(axis=1)
+            done = count[active] >= k
+            out[active[done]] = np.sqrt(shell)
+            active = active[~done]
+        return out
+
+    def pairs(self, radius: float) -> NDArray[np.int64]:
+        """All unordered pairs within ``radius`` cells (``radius`` <= the padding)."""
+        deltas = stencil(radius) @ self.strides
+        n = self.flat.shape[0]
+        rows, cols = [], []
+        # few points and many offsets (a wide radius): gather a chunk of offsets at once
+        step = max(1, PAIR_CHUNK_CELLS // max(1, n))
+        for c in range(0, deltas.shape[0], step):
+            if step == 1:
+                other = self.table[self.flat + deltas[c]]
+                hit = np.flatnonzero(other >= 0)
+                rows.append(hit)
+            else:
+                chunk = deltas[c : c + step]
+                other = self.table[(self.flat[:, None] + chunk[None, :]).reshape(-1)]
+                hit = np.flatnonzero(other >= 0)
+                rows.append(hit // chunk.shape[0])
+            cols.append(other[hit].astype(np.int64))
+        if not rows:
+            return np.zeros((0, 2), dtype=np.int64)
+        return np.stack([np.concatenate(rows), np.concatenate(cols)], axis=1)
+
+
 def grid_pairs(ijk: NDArray[np.int64], radius: float) -> NDArray[np.int64] | None:
     """All unordered pairs of grid points within ``radius`` (in cells), by a dense index.
 
@@ -146,51 +236,93 @@ def grid_pairs(ijk: NDArray[np.int64], radius: float) -> NDArray[np.int64] | Non
     stencil offset is one gather (no tree, no sort). None when the box is too large or the
     radius too wide for that to pay (the caller falls back to the k-d tree).
     """
+    if ijk.shape[0] == 0 or radius > GRID_MAX_RADIUS:
+        return None
+    pad = int(np.floor(radius))
+    if not _Grid.fits(ijk, pad):
+        return None
+    return _Grid(ijk, pad).pairs(radius)
+
+
+def _sample_rows(n: int, sample: int) -> NDArray[np.int64]:
+    """The evenly strided rows :func:`adaptive_eps` estimates eps from."""
+    if sample > 0 and n > sample:
+        return np.linspace(0, n - 1, sample).astype(np.int64)
+    return np.arange(n, dtype=np.int64)
+
+
+def _grid_cluster(
+    ijk: NDArray[np.int64],
+    cfg: MappingConfig,
+    max_radius: int = GRID_MAX_RADIUS,
+    cells_per_point: float = np.inf,
+) -> NDArray[np.bool_] | None:
+    """Largest adaptive-eps DBSCAN cluster of integer grid points, all on the dense grid
+    (eps from the shell counts, pairs from the stencil); None when eps exceeds
+    ``max_radius`` or the box is too large (the caller goes coarser or to the
+    k-d tree). Equal to the k-d tree path: same eps sample, same pairs."""
     n = ijk.shape[0]
-    if n == 0 or radius > GRID_MAX_RADIUS:
+    if not _Grid.fits(ijk, max_radius, cells_per_point):
         return None
-    r = int(np.floor(radius))
-    lo = ijk.min(axis=0) - r
-    dims = ijk.max(axis=0) - lo + 1 + r
-    if float(np.prod(dims.astype(np.float64))) > GRID_MAX_CELLS:
+    grid = _Grid(ijk, max_radius)
+    k = min(cfg.dbscan_knn, n - 1)
+    dist = grid.knn_distance(_sample_rows(n, EPS_SAMPLE), k, max_radius)
+    with np.errstate(invalid="ignore"):  # inf - inf when eps lies beyond the radius
+        eps = float(np.percentile(dist, cfg.dbscan_eps_percentile))
+    if not np.isfinite(eps):
         return None
-    strides = np.array([dims[1] * dims[2], dims[2], 1], dtype=np.int64)
-    flat = (ijk - lo) @ strides
-    table = np.full(int(np.prod(dims)), -1, dtype=np.int32)
-    table[flat] = np.arange(n, dtype=np.int32)
-    rows, cols = [], []
-    for delta in (stencil(radius) @ strides).tolist():
-        other = table[flat + delta]
-        hit = np.flatnonzero(other >= 0)
-        rows.append(hit)
-        cols.append(other[hit].astype(np.int64))
-    if not rows:
-        return np.zeros((0, 2), dtype=np.int64)
-    return np.stack([np.concatenate(rows), np.concatenate(cols)], axis=1)
+    if not eps > 0:
+        return np.zeros(n, dtype=bool)
+    # on a regular grid the k-th neighbour distance can equal eps exactly; a hair more keeps
+    # the "<= eps" test from depending on rounding
+    return _largest_from_pairs(n, grid.pairs(eps * (1 + 1e-6)), cfg.dbscan_min_samples)
+
+
+def _tree_cluster(ijk: NDArray[np.int64], cfg: MappingConfig) -> NDArray[np.bool_]:
+    eps = adaptive_eps(ijk, cfg.dbscan_knn, cfg.dbscan_eps_percentile)
+    if not eps > 0:
+        return np.zeros(ijk.shape[0], dtype=bool)
+    return largest_dbscan_cluster(ijk, eps * (1 + 1e-6), cfg.dbscan_min_samples)
+
+
+def _coarse_cluster(ijk: NDArray[np.int64], cfg: MappingConfig) -> NDArray[np.bool_] | None:
+    """DBSCAN on cells of 2 x 2 x 2 voxels; a voxel is kept when its cell is."""
+    cells, inverse = np.unique(pack(ijk >> 1), return_inverse=True)
+    if cells.shape[0] < cfg.dbscan_min_samples:
+        return None
+    keep = _grid_cluster(unpack(cells), cfg, COARSE_MAX_RADIUS)
+    return None if keep is None else keep[inverse.reshape(-1)]
 
 
 def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
     """Keep the largest adaptive-eps DBSCAN cluster of a voxel set (empty if none).
 
     Works in voxel units on the integer grid: the distances between voxel centres are those
-    of their indices, so the eps-neighbours are a fixed stencil of offsets and
-    :func:`grid_pairs` finds them exactly (the k-d tree only where the grid does not fit).
+    of their indices, so the eps-neighbours are a fixed stencil of offsets and the dense
+    :class:`_Grid` finds them, and eps, exactly (the k-d tree only where the grid does not
+    fit).
+
+    Sets above ``cfg.dbscan_coarse_above`` voxels, and sparse ones whose eps is wider than
+    the grid's radius, run on cells of 2 voxels (ours): a close view of a table holds ~3 x
+    10^4 voxels, and DBSCAN there only has to cut off background that lies metres away,
+    which 2 cm cells do as well at a quarter of the cost.
     """
     n = len(voxels)
     if n < cfg.dbscan_min_samples:
         return VoxelSet.empty(voxels.size)
     ijk = voxels.indices()
-    eps = adaptive_eps(ijk, cfg.dbscan_knn, cfg.dbscan_eps_percentile)
-    if not eps > 0:
-        return VoxelSet.empty(voxels.size)
-    # on a regular grid the k-th neighbour distance can equal eps exactly; a hair more keeps
-    # the "<= eps" test from depending on rounding
-    eps *= 1 + 1e-6
-    pairs = grid_pairs(ijk, eps)
-    if pairs is None:
-        keep = largest_dbscan_cluster(ijk, eps, cfg.dbscan_min_samples)
-    else:
-        keep = _largest_from_pairs(n, pairs, cfg.dbscan_min_samples)
+    coarse_above = cfg.dbscan_coarse_above
+    keep = None
+    if coarse_above > 0 and n > coarse_above:
+        keep = _coarse_cluster(ijk, cfg)
+    if keep is None:
+        # a box mostly empty (bleed onto a far wall) is cheaper on 2 cm cells
+        sparse_ok = np.inf if coarse_above <= 0 else SPARSE_CELLS_PER_POINT
+        keep = _grid_cluster(ijk, cfg, GRID_MAX_RADIUS, sparse_ok)
+    if keep is None and coarse_above > 0 and n <= coarse_above:  # sparse, or eps > 4 voxels
+        keep = _coarse_cluster(ijk, cfg)
+    if keep is None:
+        keep = _tree_cluster(ijk, cfg)
     return voxels.select(keep)
 
 
@@ -215,6 +347,8 @@ def pixel_stride(
     90th-percentile depth of ``depth`` (1 when pixels are coarser than that)."""
     if depth.size == 0 or pixels_per_voxel <= 0:
         return 1
+    if depth.size > 2 * STRIDE_SAMPLE:  # a percentile needs a sample, not every pixel
+        depth = depth[:: depth.size // STRIDE_SAMPLE]
     far = float(np.percentile(depth, 90))
     if not far > 0:
         return 1
@@ -228,6 +362,7 @@ def mask_voxels(
     depth_min: float,
     depth_max: float,
     pixels_per_voxel: float = 0.0,
+    one_per_view: bool = False,
 ) -> VoxelSet:
     """Voxels of the pixels of ``mask`` with depth in [depth_min, depth_max] (world frame).
 
@@ -235,6 +370,11 @@ def mask_voxels(
     pixels are much finer than voxels (:func:`pixel_stride`): the voxels stay the same, the
     cost drops with the square of the stride. Only the mask's pixels are touched (one pass
     over the image to find them), not the whole depth image per detection.
+
+    ``one_per_view`` (the mapper's lifting, ours): every voxel counts one observation and its
+    colour comes from the pixels left after :func:`first_pixels` drops the pixels whose left
+    or upper neighbour fell in the same voxel. The voxel set is unchanged, but a close view
+    of furniture (~6 pixels per voxel) sorts ~4x fewer keys.
     """
     if frame.pose is None:
         raise ValueError(f"frame {frame.frame_id} has no pose; lifting needs camera-to-world")
@@ -245,6 +385,7 @@ def mask_voxels(
         ok = np.isfinite(z) & (z >= depth_min) & (z <= depth_max) & (z > 0)
     flat, z = flat[ok], z[ok]
     v, u = np.divmod(flat, intr.width)
+    stride = 1
     if pixels_per_voxel > 0 and z.size:
         stride = pixel_stride(z, min(intr.fx, intr.fy), voxel_size, pixels_per_voxel)
         if stride > 1:
@@ -252,8 +393,84 @@ def mask_voxels(
             flat, z, u, v = flat[on_grid], z[on_grid], u[on_grid], v[on_grid]
     if flat.size == 0:
         return VoxelSet.empty(voxel_size)
-    cam = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], axis=1)
+    if not one_per_view:
+        cam = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], axis=1)
+        pose = np.asarray(frame.pose, dtype=np.float64)
+        pts = cam @ pose[:3, :3].T + pose[:3, 3]
+        return VoxelSet.from_points(pts, frame.rgb.reshape(-1, 3)[flat], size=voxel_size)
+    keys = pixel_keys(u, v, z, frame, voxel_size)
+    first = first_pixels(keys, flat, intr.width, intr.height, stride)
+    keys, flat = keys[first], flat[first]
+    order = np.argsort(keys, kind="stable")
+    k = keys[order]
+    starts = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
+    rgb = frame.rgb.reshape(-1, 3)
+    sums = np.add.reduceat(rgb[flat[order]].astype(np.float32), starts, axis=0)
+    colours = sums / np.diff(np.append(starts, k.shape[0]))[:, None].astype(np.float32)
+    if rgb.dtype == np.uint8:
+        colours /= np.float32(255.0)
+    return VoxelSet(
+        _frozen(k[starts]),
+        _frozen(colours.astype(np.float32, copy=False)),
+        _frozen(np.ones(starts.shape[0], dtype=np.int64)),
+        voxel_size,
+    )
+
+
+def pixel_keys(
+    u: NDArray[np.int64],
+    v: NDArray[np.int64],
+    z: NDArray[np.float64],
+    frame: RGBDFrame,
+    voxel_size: float,
+) -> NDArray[np.int64]:
+    """Voxel keys of pixels (u, v) at depth z, straight from per-column and per-row tables.
+
+    World coordinate i, in voxels, is ``z * (A_i[u] + B_i[v]) + t_i / size``: the camera ray
+    of a pixel is separable in u and v, so each axis costs two small-table gathers, one
+    multiply-add and a floor instead of the (N, 3) back-projection, the matrix product and
+    the stacking. Agrees with ``point_keys`` of the back-projected points except for points
+    within rounding of a voxel face.
+    """
+    intr = frame.intrinsics
     pose = np.asarray(frame.pose, dtype=np.float64)
-    pts = cam @ pose[:3, :3].T + pose[:3, 3]
-    colours = frame.rgb.reshape(-1, 3)[flat]
-    return VoxelSet.from_points(pts, colours, size=voxel_size)
+    rot, t = pose[:3, :3] / voxel_size, pose[:3, 3] / voxel_size
+    ray_u = (np.arange(intr.width, dtype=np.float64) - intr.cx) / intr.fx
+    ray_v = (np.arange(intr.height, dtype=np.float64) - intr.cy) / intr.fy
+    keys = np.zeros(z.shape[0], dtype=np.int64)
+    for axis in range(3):
+        col = (rot[axis, 0] * ray_u + rot[axis, 2])[u]
+        col += (rot[axis, 1] * ray_v)[v]
+        col *= z
+        col += t[axis]
+        idx = np.floor(col).astype(np.int64)
+        if idx.size and (idx.min() < INDEX_MIN or idx.max() > INDEX_MAX):
+            raise VoxelError(
+                f"voxel index out of the key range [{INDEX_MIN}, {INDEX_MAX}] in frame "
+                f"{frame.frame_id}; use a larger voxel size or recentre the poses"
+            )
+        keys |= (idx + OFFSET) << (BITS * (2 - axis))
+    return keys
+
+
+def first_pixels(
+    keys: NDArray[np.int64], flat: NDArray[np.int64], width: int, height: int, stride: int = 1
+) -> NDArray[np.bool_]:
+    """Pixels (at flat image index ``flat``, on a ``stride`` grid) whose voxel ``keys`` differ
+    from those of their left and upper neighbours on that grid.
+
+    Every voxel keeps at least one pixel: its first in raster order has no pixel of the same
+    voxel to its left or above (a left neighbour across the row start lies in the row
+    above). Far fewer keys remain to sort where pixels are finer than voxels.
+    """
+    pad = stride * width + stride
+    image = np.full(height * width + pad, -1, dtype=np.int64)
+    at = flat + pad
+    image[at] = keys
+    return (image[at - stride] != keys) & (image[at - stride * width] != keys)
+
+
+def _frozen(a: NDArray[Any]) -> NDArray[Any]:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a

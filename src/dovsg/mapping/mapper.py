@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import Config
-from dovsg.geometry.voxels import VoxelSet
 from dovsg.mapping.association import ObjectTable, greedy_assign, score_matrix
 from dovsg.mapping.fusion import (
     denoise_object,
@@ -158,6 +157,7 @@ class Mapper:
                 scan.depth_min_m,
                 scan.depth_max_m,
                 self.cfg.lift_pixels_per_voxel,
+                one_per_view=True,
             )
             if len(vox) < self.cfg.min_voxels:
                 report.skipped["under min voxels"] += 1
@@ -166,9 +166,9 @@ class Mapper:
             if len(vox) < self.cfg.min_voxels:
                 report.skipped["under min voxels after denoising"] += 1
                 continue
-            # one observation per voxel and view: counts become "views that saw it in this
-            # object", the evidence ownership is decided by (pixels per voxel vary with range)
-            vox = VoxelSet.from_keys(vox.keys, vox.colours, size=vox.size)
+            # one observation per voxel and view (mask_voxels' one_per_view): counts become
+            # "views that saw it in this object", the evidence ownership is decided by
+            # (pixels per voxel vary with range)
             lifted.append(
                 LiftedDetection.of(
                     vox,
@@ -192,7 +192,10 @@ class Mapper:
             if j >= 0:
                 obj = table.objects[j]
                 fuse(obj, det)
-                self._extents.pop(obj.id, None)
+                # fusion only adds voxels: a known box grows to cover the detection's
+                box = self._extents.get(obj.id)
+                if box is not None:
+                    self._extents[obj.id] = (np.minimum(box[0], det.lo), np.maximum(box[1], det.hi))
                 self._dirty.add(obj.id)
                 report.fused += 1
             else:
