@@ -196,15 +196,25 @@ def reachable_starts(
     return starts & np.isin(labels, good[good > 0])
 
 
-SURFACES = ("table", "desk", "counter", "nightstand", "dresser", "tv stand", "coffee table")
+SURFACES = (
+    "table",
+    "desk",
+    "counter",
+    "nightstand",
+    "dresser",
+    "tv stand",
+    "coffee table",
+    "side table",
+)
 
 
 def choose_episode(
     world: Any, cfg: Config, rng: np.random.Generator, memory: Memory | None = None
 ) -> tuple[tuple[float, float, float], str, str] | None:
     """(start, object key, target key): an object the finger check accepts and a furniture
-    top, both with labels unique in the memory, reachable from one random start **on the grid
-    and points the executor will plan with** (``memory``; default the oracle memory)."""
+    top, both **named by their label** (unique in the memory, or grounding the label picks that
+    very instance of the oracle memory), reachable from one random start **on the grid and
+    points the executor will plan with** (``memory``; default the oracle memory)."""
     from dovsg.manipulation import GraspError, feasible_grasps
     from dovsg.navigation import build_grid, layered_traversable, split_profile
     from dovsg.navigation.bench import _targets
@@ -234,15 +244,14 @@ def choose_episode(
     counts: dict[str, int] = {}
     for o in mem.objects:
         counts[o.label] = counts.get(o.label, 0) + 1
+    named = _label_names(mem, counts, memory is None, cfg)
     surfaces = [
-        i
-        for i in world.instances
-        if i.category == "furniture" and i.label in SURFACES and counts.get(i.label) == 1
+        i for i in world.instances if i.category == "furniture" and i.label in SURFACES and named(i)
     ]
     reach = nav.max_goal_distance_m - 0.05  # leave room for the follower's final error
     for obj in _targets(world, rng, 50, 1.0):
         pts = _memory_points(mem, world, obj)
-        if counts.get(obj.label) != 1 or pts is None or len(pts) < 3:
+        if not named(obj) or pts is None or len(pts) < 3:
             continue
         try:
             feasible_grasps(pts, opening, cfg.manipulation)
@@ -267,6 +276,31 @@ def choose_episode(
                     t.key,
                 )
     return None
+
+
+def _label_names(mem: Memory, counts: dict[str, int], oracle: bool, cfg: Config) -> Any:
+    """``named(inst)``: the instance's label alone grounds to it (the phrases are labels).
+    A label unique in the memory always does; a repeated one does in the oracle memory
+    (its ids are the instance keys) when grounding picks that instance among its twins."""
+    from dovsg.perception.text import HashingTextEncoder
+    from dovsg.planning.grounding import Grounded, ground
+
+    cache: dict[str, str | None] = {}
+
+    def named(inst: Any) -> bool:
+        n = counts.get(inst.label, 0)
+        if n == 1:
+            return True
+        if not oracle or n == 0:
+            return False
+        if inst.label not in cache:
+            g = ground(
+                inst.label, mem.objects, mem.graph, HashingTextEncoder(), cfg.grounding, cfg.graph
+            )
+            cache[inst.label] = g.id if isinstance(g, Grounded) else None
+        return cache[inst.label] == inst.key
+
+    return named
 
 
 def mapped_memory(

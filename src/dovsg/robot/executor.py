@@ -381,12 +381,21 @@ class Executor:
         where = (self.robot.base_pose() @ np.r_[nearest.centre_xy, 0.0, 1.0])[:3]
         moved = self._step_towards(where, max(step, short + 0.02))
         try:
-            again = self._place_from(self._place_candidates(target), target)
+            cands = self._place_candidates(target)
+            again = self._place_from(cands, target)
         except GraspError as exc:
             again = Attempt(False, str(exc), target.id)
         again.detail["stepped_closer_m"] = moved
         if not again.ok:
             again.reason = f"{attempt.reason}; after stepping {moved:.2f} m closer: {again.reason}"
+            if _out_of_reach(again.reason):
+                # for a navigation retry: how much closer, and towards which world point
+                nearest = min(cands, key=lambda c: float(np.hypot(*c.centre_xy)))
+                where = (self.robot.base_pose() @ np.r_[nearest.centre_xy, 0.0, 1.0])[:2]
+                again.detail["reach_short_m"] = round(
+                    out_of_reach_by(cands, self.cfg.manipulation.place_max_radius_m), 3
+                )
+                again.detail["drop_world_xy"] = [round(float(v), 3) for v in where]
         return again
 
     def _place_candidates(self, target: Grounded) -> list[PlaceCandidate]:
