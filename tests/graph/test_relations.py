@@ -83,6 +83,23 @@ def test_handle_prefers_drawer_over_cabinet_and_cabinet_becomes_container() -> N
     assert (g.parent("ball"), g.edges["ball"].relation) == ("crate", Relation.INSIDE)
 
 
+def test_door_with_more_voxels_than_its_cabinet_still_belongs_to_it() -> None:
+    # a mapped cabinet: the door (the whole front, 3 voxels thick from depth noise) holds more
+    # voxels than the body seen behind it (top and one side), and both reach the floor row
+    top = box_voxels((0.0, 0.0, 0.78), (0.5, 0.4, 0.8), 0.01)
+    side = box_voxels((0.0, 0.0, 0.0), (0.01, 0.4, 0.8), 0.01)
+    door = box_voxels((0.01, -0.03, 0.0), (0.5, 0.0, 0.78), 0.01)
+    body = top.union(side)
+    assert len(door) > len(body)
+    g = build_graph(
+        [
+            MapObject("cab", "cabinet", body),
+            MapObject("door", "door", door, is_part=True),
+        ]
+    )
+    assert (g.parent("door"), g.edges["door"].relation) == ("cab", Relation.BELONG)
+
+
 def test_inside_needs_95_percent() -> None:
     box = box_voxels((0, 0, 0), (0.4, 0.4, 0.3), 0.01, open_top_shell=True)
     # 20 cm tall bottle in a 30 cm box: inside; 40 cm tall: sticks out, so on the box bottom

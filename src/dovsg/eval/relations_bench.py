@@ -406,7 +406,10 @@ def run_relations_bench(
         "detail": {"layouts": lay["scores"], "sim": sim, "sga": sga},
         "speed": measure_speed(cfg, sizes, seed),
         "notes": {
-            "mapped": f"oracle perception + the mapper on noisy depth, first {mapped_rooms} rooms",
+            "mapped": f"oracle perception + the mapper on noisy depth, first {mapped_rooms} rooms; "
+            "instances lifted with the same noisy depth and matched one-to-one at voxel IoU >= 0.5",
+            "mapped_matched_edges": "diagnostic: only edges whose both ends are matched (rules "
+            "alone); mapped_failures: wrong/missed edges by cause",
             "sga": "local SGA per change level on mapped objects after change + update "
             f"({sga_trials} trials per level; refused updates count 0)",
             "sim_frames": frames,
@@ -434,7 +437,14 @@ def markdown(res: dict[str, Any]) -> str:
         ["objects", "relation", "precision", "recall"], rows
     )
     exact = res["room_exact_match"]["gt_objects"]
-    out += f"\nroom exact match (gt objects): {exact}\n\n"
+    out += (
+        f"\nroom exact match (gt objects): {exact}; mapped: {res['room_exact_match']['mapped']}\n\n"
+    )
+    out += (
+        "`mapped`: the mapper's objects (oracle perception, noisy depth), matched one-to-one to "
+        "instances lifted with the same noisy depth at voxel IoU >= 0.5; `mapped_matched_edges`: "
+        "only edges whose both ends are matched (what the rules alone get wrong).\n\n"
+    )
     fails = res.get("mapped_failures")
     if fails:
         out += "Why mapped-object edges fail (counts over the mapped rooms):\n\n"

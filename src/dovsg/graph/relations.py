@@ -20,8 +20,9 @@ For an object X the parent edge is chosen in this order:
    ``unsupported`` (nothing holds it up: a detection floating in the air, or a wall object).
 
 Why the result is always a tree: every candidate parent of a non-leaf-part object must rank
-strictly below it in the total order ``(lowest voxel row, -voxel count, id)`` (a supporter is
-lower, a container holds the object so it starts no higher and is bigger), and leaf parts
+strictly below it in the total order ``(lowest voxel row, -box volume, -voxel count, id)`` (a
+supporter is lower, a container or an owner holds the object so it starts no higher and its
+box is bigger), and leaf parts
 (handles, knobs) never parent anything. Every chain of edges therefore strictly decreases in
 rank and ends at the floor, and because each choice depends only on the object and its
 neighbours, a local update can recompute just the affected objects (see :mod:`.build`).
@@ -64,8 +65,18 @@ class ObjectInfo:
     voxel: float
 
     @property
-    def rank(self) -> tuple[int, int, str]:
-        return (int(np.floor(self.lo[2] / self.voxel + 0.5)), -self.n_voxels, self.id)
+    def box_cells(self) -> int:
+        """Volume of the bounding box in voxels (exact integers: no float ties)."""
+        ext = np.rint((np.asarray(self.hi) - np.asarray(self.lo)) / self.voxel)
+        return int(np.prod(np.maximum(ext, 1).astype(np.int64)))
+
+    @property
+    def rank(self) -> tuple[int, int, int, str]:
+        # ties of the lowest row go to the larger box, not the larger voxel count: a mapped
+        # cabinet door and the cabinet both reach the floor row, and the door (the whole front)
+        # can hold more voxels than the partly hidden body that owns it
+        row = int(np.floor(self.lo[2] / self.voxel + 0.5))
+        return (row, -self.box_cells, -self.n_voxels, self.id)
 
 
 def classify(
@@ -177,7 +188,7 @@ class RelationRules:
         if not info.is_part:
             return None
         radius = self.cfg.belong_radius_m
-        best: tuple[float, float, tuple[int, int, str]] | None = None
+        best: tuple[float, float, tuple[int, int, int, str]] | None = None
         best_id = None
         for cid in self._near_3d(oid, radius):
             c = self.infos[cid]
@@ -213,7 +224,7 @@ class RelationRules:
 
     def _container(self, oid: str, containers: set[str]) -> str | None:
         info = self.infos[oid]
-        best: tuple[float, tuple[int, int, str]] | None = None
+        best: tuple[float, tuple[int, int, int, str]] | None = None
         best_id = None
         for cid in self._near_3d(oid, self.cfg.inside_rim_allowance_m):
             c = self.infos[cid]
@@ -274,7 +285,7 @@ class RelationRules:
         x = self.shape(oid)
         fp = x.footprint
         around = dilate_cells(fp, cfg.support_search_cells)
-        best: tuple[float, float, tuple[int, int, str]] | None = None
+        best: tuple[float, float, tuple[int, int, int, str]] | None = None
         best_id = None
         for cid in cands:
             s = self.shape(cid)

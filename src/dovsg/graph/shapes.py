@@ -187,11 +187,6 @@ class ObjectShape:
         """Voxel row of the lowest voxel: the exact, float-free height order of the rules."""
         return int(np.floor(self.lo[2] / self.voxel + 0.5))
 
-    @property
-    def rank(self) -> tuple[int, int, str]:
-        """Strict total order: every parent (except of a leaf part) ranks below its child."""
-        return (self.min_k, -int(self.centres.shape[0]), self.id)
-
     @cached_property
     def tops(self) -> NDArray[np.float64]:
         """Top face height of every voxel."""
