@@ -370,6 +370,15 @@ class RelocConfig:
         "ours: issue 8",
         "ICP target keyframes: most PnP inliers | coverage (greedy, most of the view covered)",
     )
+    icp_retry_from_prior: bool = param(
+        True,
+        "ours: issue 9",
+        "when ICP from the PnP pose scores below min_icp_fitness, ICP from the odometry prior "
+        "too (PnP locked onto a look-alike place 1.6-2.5 m away in 2 of 24 bench changes stops)",
+    )
+    icp_prior_coarse_voxel_m: float = param(
+        0.1, "ours: issue 9", "extra first ICP scale of that retry (odometry is 4-10 cm off)"
+    )
     icp_query_pixel_stride: int = param(
         0, "ours", "subsample query depth before voxelising; 0: pixel footprint <= finest voxel"
     )
@@ -461,6 +470,13 @@ class ChangeConfig:
         "object seen from another side (a fridge), folded into it, never 'moved'",
     )
     resight_box_margin_m: float = param(0.05, "ours", "margin of that box")
+    reloc_min_icp_fitness: float = param(
+        0.12,
+        "ours: bench changes",
+        "reloc.min_icp_fitness for a robot stop's update: correct stop poses (2-10 mm off) "
+        "scored 0.15-0.68 at 320x240, wrong ones 0.02-0.09 (7.6 cm off: 0.092); 0.25 refused "
+        "3 of 24 correct ones",
+    )
     reid_unseen_max_extent_m: float = param(
         0.6,
         "ours: bench changes",

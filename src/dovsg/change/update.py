@@ -517,7 +517,12 @@ def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
     else:
         frames = [k.to_frame(i) for i, k in enumerate(snapshot.keyframes)]
         db = KeyframeDatabase.build(frames, cfg.reloc)
-    return FeatureRelocaliser(db, cfg.reloc)
+    return FeatureRelocaliser(db, stop_reloc_config(cfg))
+
+
+def stop_reloc_config(cfg: Config) -> Any:
+    """``cfg.reloc`` with the update's ICP fitness threshold (``change.reloc_min_icp_fitness``)."""
+    return replace(cfg.reloc, min_icp_fitness=cfg.change.reloc_min_icp_fitness)
 
 
 def _base_of(db: Any, n: int) -> Any:
@@ -666,7 +671,7 @@ def update_memory(
                 extras[RELOC_EXTRA] = _base_of(db, len(snap.keyframes)).to_arrays()
             extras[f"{RELOC_EXTRA}.{version}"] = part.to_arrays()
             db = concat_databases(db, [part])
-        next_reloc = FeatureRelocaliser(db, cfg.reloc)
+        next_reloc = FeatureRelocaliser(db, stop_reloc_config(cfg))
     t_index = time.perf_counter()
     snap_new = replace(
         snap,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -245,6 +246,36 @@ class FeatureRelocaliser:
             return self.visible_in_views(xyz, views, base_pose)
 
         icp = multiscale_coloured_icp(src_xyz, src_rgb, target, init, cfg, crop=visible)
+        if (
+            guess is not None
+            and estimate is not None
+            and (icp is None or icp.fitness < cfg.min_icp_fitness)
+            and cfg.icp_retry_from_prior
+        ):
+            # ours: PnP can lock onto a look-alike place far from the odometry (bench changes:
+            # 1.6-2.5 m and 140-170 deg off, fitness 0.02-0.03, with the odometry 4-9 cm off):
+            # ICP from the prior as well, against the keyframes that cover the views there
+            near = (
+                self.covering_keyframes(keyframes, views, guess)
+                or keyframes[: int(cfg.icp_keyframes)]
+            )
+
+            # odometry drifts by more than the coarsest voxel (ICP's capture range): one
+            # coarser scale first, on the coarsest stored cloud (ICP voxelises it again)
+            coarse = float(cfg.icp_prior_coarse_voxel_m)
+            wide = replace(
+                cfg,
+                icp_voxel_sizes_m=[coarse, *cfg.icp_voxel_sizes_m],
+                icp_iterations=[int(cfg.icp_iterations[0]), *cfg.icp_iterations],
+            )
+
+            def target_near(scale: int) -> KeyframeCloud:
+                return self.database.cloud(near, max(scale - 1, 0))
+
+            alt = multiscale_coloured_icp(src_xyz, src_rgb, target_near, guess, wide, crop=visible)
+            if alt is not None and (icp is None or alt.fitness > icp.fitness):
+                icp, icp_kfs, inliers = alt, near, 0
+            timings["icp_prior"] = time.perf_counter() - t_pnp
         timings["icp"] = time.perf_counter() - t_pnp
         timings["total"] = time.perf_counter() - t0
         if icp is None:
