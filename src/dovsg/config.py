@@ -392,6 +392,12 @@ class RelocConfig:
         0.25, "ours", "fraction of query points within the finest voxel; below it is another place"
     )
     rigid_inlier_m: float = param(0.05, "ours", "3-D-3-D RANSAC inlier distance (query depth)")
+    min_normal_spread: float = param(
+        0.05,
+        "ours",
+        "a pose from the prior + ICP alone (no feature inliers) needs matched surfaces facing "
+        "several ways: smallest eigenvalue of mean n n^T (one plane 0, a room view ~0.2)",
+    )
     min_rigid_inliers: int = param(
         12, "ours: issue 8 bench", "PnP below min_pnp_inliers: accept a 3-D-3-D pose with these"
     )

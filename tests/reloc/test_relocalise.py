@@ -133,6 +133,7 @@ def test_a_place_the_map_never_saw_gets_no_pose(
     assert result.failure is not None and result.failure.reason in (
         FailureReason.ICP_FITNESS_LOW,
         FailureReason.ICP_NOT_CONVERGED,
+        FailureReason.DEGENERATE,  # a flat wall: ICP slides along it, nothing to check
     )
     assert memory_digest(synthetic_db) == before
 
@@ -149,3 +150,24 @@ def test_coverage_choice_prefers_keyframes_that_see_the_view(
     chosen = reloc.covering_keyframes([6, 0, 1], [view], truth)
     assert sorted(chosen) == [0, 1]
     assert_located(reloc.relocalise([view]), truth)
+
+
+def test_without_feature_matches_a_close_prior_is_refined_on_covering_keyframes(
+    relocaliser: FeatureRelocaliser, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    truth = query_poses(1)[0]  # between keyframes 0 and 1 of the orbit
+    view = rendered(truth).with_pose(None)
+    view.rgb = np.full_like(view.rgb, 128)  # nothing for SIFT: PnP finds no pose
+    # place recognition gets a blank image wrong: it ranks the far side of the orbit first
+    sims = np.zeros(len(relocaliser.database))
+    sims[[6, 7, 5]] = [3.0, 2.0, 1.0]
+    monkeypatch.setattr(relocaliser, "similarities", lambda views, feats: sims)
+    prior = truth.copy()
+    prior[:3, 3] += [0.02, -0.015, 0.0]  # odometry a couple of centimetres off
+    result = relocaliser.relocalise([view], prior=prior)
+    assert result.ok, result.failure
+    assert result.confidence is not None and result.confidence.inliers == 0
+    # the ICP target is the keyframes that see the view under the prior, not the top ranked
+    assert {"kf00", "kf01"} <= set(result.confidence.keyframes)
+    assert result.confidence.fitness > 0.5
+    assert result.base_pose is not None and pose_error(result.base_pose, truth)[0] < 0.01

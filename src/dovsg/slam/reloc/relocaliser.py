@@ -186,6 +186,27 @@ class FeatureRelocaliser:
             covered |= covers[best]
         return [int(candidates[i]) for i in chosen]
 
+    def normal_spread(
+        self, base_xyz: NDArray[np.float64], base_pose: Pose, keyframes: Sequence[int]
+    ) -> float:
+        """Smallest eigenvalue of the mean n n^T over the map normals that the query's points
+        (base frame) meet within the finest voxel under ``base_pose``: 0 for one plane, 1/3
+        at most; it bounds how well the point-to-plane geometry fixes each translation."""
+        from scipy.spatial import cKDTree
+
+        finest = int(np.argmin(self.database.voxel_sizes_m))
+        cloud = self.database.cloud(list(keyframes), finest)
+        if len(cloud.xyz) == 0:
+            return 0.0
+        world = transform_points(base_pose, base_xyz)
+        dist, idx = cKDTree(cloud.xyz).query(
+            world, distance_upper_bound=float(self.database.voxel_sizes_m[finest])
+        )
+        normals = np.asarray(cloud.normals, dtype=np.float64)[idx[np.isfinite(dist)]]
+        if len(normals) < 3:
+            return 0.0
+        return float(np.linalg.eigvalsh(normals.T @ normals / len(normals))[0])
+
     # ---- the protocol -----------------------------------------------------------------
     def relocalise(self, views: Sequence[RGBDFrame], prior: Pose | None = None) -> RelocResult:
         t0 = time.perf_counter()
@@ -227,7 +248,13 @@ class FeatureRelocaliser:
             icp_kfs = icp_kfs or keyframes[: int(cfg.icp_keyframes)]
         elif guess is not None:  # PnP found nothing: try the prior, ICP must then convince
             init, inliers = guess, 0
-            icp_kfs = keyframes[: int(cfg.icp_keyframes)]
+            # no inliers to rank by: the keyframes that together see most of the views under
+            # the prior (the top retrieved alone may cover a fraction of them, and the fitness
+            # then reads low for a right pose)
+            icp_kfs = (
+                self.covering_keyframes(keyframes, views, guess)
+                or keyframes[: int(cfg.icp_keyframes)]
+            )
         else:
             return RelocResult.failed(
                 FailureReason.TOO_FEW_MATCHES,
@@ -290,6 +317,18 @@ class FeatureRelocaliser:
                 f"ICP fitness {icp.fitness:.3f} < {cfg.min_icp_fitness} (rmse {icp.rmse:.4f} m)",
                 **timings,
             )
+        if inliers == 0:
+            # the pose rests on the prior and ICP alone: the matched surfaces must face enough
+            # directions to pin all three translations (a lone wall or floor slides in-plane)
+            spread = self.normal_spread(src_xyz, icp.base_pose, icp_kfs)
+            if spread < cfg.min_normal_spread:
+                return RelocResult.failed(
+                    FailureReason.DEGENERATE,
+                    f"no feature matches, and the surfaces ICP matched face too few directions "
+                    f"(normal spread {spread:.3f} < {cfg.min_normal_spread}): the prior's "
+                    "pose cannot be checked",
+                    **timings,
+                )
         # the feature matches must agree with the refined pose too (looser: colour and depth
         # of a Kinect are misregistered by a few pixels)
         verified = sum(

@@ -26,6 +26,7 @@ class FailureReason(StrEnum):
     ICP_NOT_CONVERGED = "icp_not_converged"
     ICP_FITNESS_LOW = "icp_fitness_low"
     INCONSISTENT = "features_disagree_with_icp"
+    DEGENERATE = "geometry_degenerate"
 
 
 @dataclass(frozen=True)
