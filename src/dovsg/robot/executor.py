@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dovsg.config import Config
 from dovsg.manipulation import (
@@ -260,9 +261,10 @@ class Executor:
     def pick_up(self, target: Grounded) -> Attempt:
         attempt = self._pick_here(target)
         step = self.cfg.executor.reach_step_m
-        if attempt.ok or step <= 0 or not _out_of_reach(attempt.reason):
+        if attempt.ok or step <= 0 or not _any_out_of_reach(attempt.reason):
             return attempt
-        # every grasp failed on reach (IK): step the base towards the object and try again
+        # a grasp failed on reach (IK; the others on other grounds: an alternative hit the
+        # table): step the base towards the object and try them all again
         moved = self._step_towards(target.target_point, step)
         again = self._pick_here(target)
         again.detail["stepped_closer_m"] = moved
@@ -328,6 +330,10 @@ class Executor:
                 continue
             grasp_world = self.robot.base_pose() @ self.robot.tcp_pose()
             lifted = self.robot.move_arm_line(lift)
+            if not lifted.ok and "flip" in lifted.reason:
+                # the straight line crosses a wrist flip: 10 cm up in joint space instead
+                # (the motion is still swept for collisions, the held object included)
+                lifted = self.robot.move_arm_pose(lift)
             if not lifted.ok:  # the way up is blocked or out of reach: put it back
                 reasons.append(f"{cand.kind} lift: {lifted.reason}")
                 self.robot.open_gripper()
@@ -373,13 +379,13 @@ class Executor:
             return Attempt(False, str(exc), target.id)
         attempt = self._place_from(cands, target)
         step = self.cfg.executor.reach_step_m
-        if attempt.ok or step <= 0 or not _out_of_reach(attempt.reason):
+        if attempt.ok or not _out_of_reach(attempt.reason):
             return attempt
+        short, where = self._reach_gap(cands, attempt.reason)
+        if step <= 0:
+            return self._with_reach(attempt, short, where)
         # out of the arm's reach: step the base towards the nearest drop centre, retry
-        short = out_of_reach_by(cands, self.cfg.manipulation.place_max_radius_m)
-        nearest = min(cands, key=lambda c: float(np.hypot(*c.centre_xy)))
-        where = (self.robot.base_pose() @ np.r_[nearest.centre_xy, 0.0, 1.0])[:3]
-        moved = self._step_towards(where, max(step, short + 0.02))
+        moved = self._step_towards(np.r_[where, 0.0], max(step, short + 0.02))
         try:
             cands = self._place_candidates(target)
             again = self._place_from(cands, target)
@@ -387,16 +393,29 @@ class Executor:
             again = Attempt(False, str(exc), target.id)
         again.detail["stepped_closer_m"] = moved
         if not again.ok:
-            again.reason = f"{attempt.reason}; after stepping {moved:.2f} m closer: {again.reason}"
             if _out_of_reach(again.reason):
-                # for a navigation retry: how much closer, and towards which world point
-                nearest = min(cands, key=lambda c: float(np.hypot(*c.centre_xy)))
-                where = (self.robot.base_pose() @ np.r_[nearest.centre_xy, 0.0, 1.0])[:2]
-                again.detail["reach_short_m"] = round(
-                    out_of_reach_by(cands, self.cfg.manipulation.place_max_radius_m), 3
-                )
-                again.detail["drop_world_xy"] = [round(float(v), 3) for v in where]
+                again = self._with_reach(again, *self._reach_gap(cands, again.reason))
+            again.reason = f"{attempt.reason}; after stepping {moved:.2f} m closer: {again.reason}"
         return again
+
+    def _reach_gap(
+        self, cands: list[PlaceCandidate], reason: str
+    ) -> tuple[float, NDArray[np.float64]]:
+        """How much closer the base must come (the larger of the nearest drop centre's
+        excess over ``place_max_radius_m`` and the arm's reported excess), and that centre in
+        the world (xy)."""
+        radius = self.cfg.manipulation.place_max_radius_m
+        short = max(out_of_reach_by(cands, radius), _reach_shortfall(reason))
+        nearest = min(cands, key=lambda c: float(np.hypot(*c.centre_xy)))
+        where = (self.robot.base_pose() @ np.r_[nearest.centre_xy, 0.0, 1.0])[:2]
+        return short, where
+
+    @staticmethod
+    def _with_reach(attempt: Attempt, short: float, where: NDArray[np.float64]) -> Attempt:
+        """The signal for a navigation retry of a Place that failed on reach."""
+        attempt.detail["reach_short_m"] = round(short, 3)
+        attempt.detail["drop_world_xy"] = [round(float(v), 3) for v in where]
+        return attempt
 
     def _place_candidates(self, target: Grounded) -> list[PlaceCandidate]:
         """Drop poses on the target, with the other mapped objects on it as obstacles."""
@@ -551,6 +570,22 @@ def _horizontal(v: np.ndarray) -> np.ndarray:
     h = np.array([v[0], v[1], 0.0])
     n = float(np.linalg.norm(h))
     return h / n if n > 1e-6 else np.zeros(3)
+
+
+def _reach_shortfall(reason: str) -> float:
+    """The smallest excess over the arm's reach the robot reported ("(0.71 m > 0.7 m)"), 0
+    when none was reported: how much closer the shoulder must come for the nearest pose."""
+    import re
+
+    gaps = [float(d) - float(r) for d, r in re.findall(r"\((\d+\.\d+) m > (\d+\.\d+) m\)", reason)]
+    return max(0.0, min(gaps)) if gaps else 0.0
+
+
+def _any_out_of_reach(reason: str) -> bool:
+    """Some grasp candidate failed on the arm's reach (IK)."""
+    return any(
+        any(k in r for k in ("IK", "inverse-kinematics", "reach")) for r in reason.split("; ")
+    )
 
 
 def _out_of_reach(reason: str) -> bool:
