@@ -209,3 +209,22 @@ def test_first_pixels_keep_one_pixel_of_every_voxel() -> None:
         keep = first_pixels(keys, flat, w, h, stride)
         assert set(keys[keep].tolist()) == set(keys.tolist())
         assert keep.sum() < keep.size
+
+
+def test_voxel_extent_and_coarse_cells_match_their_plain_forms() -> None:
+    from dovsg.geometry.voxels import pack, unpack
+    from dovsg.mapping.lifting import coarse_cells, coarse_level, voxel_extent
+
+    rng = np.random.default_rng(10)
+    for spread in (0.3, 30.0):  # a dense cell box and a sparse one (sorted fallback)
+        vs = VoxelSet.from_points(rng.uniform(-spread, spread, (3000, 3)), size=0.01)
+        lo, hi = vs.bounds()
+        got = voxel_extent(vs)
+        assert np.allclose(got[0], lo - 0.005) and np.allclose(got[1], hi + 0.005)
+        for level in (1, 2):
+            cells, inverse = coarse_cells(vs.indices(), level)
+            keys, want = np.unique(pack(vs.indices() >> level), return_inverse=True)
+            assert np.array_equal(cells, unpack(keys))
+            assert np.array_equal(inverse, want.reshape(-1))
+    assert [coarse_level(n, 8000) for n in (10, 8000, 8001, 32000, 32001)] == [0, 0, 1, 1, 2]
+    assert coarse_level(10**6, 0) == 0

@@ -12,6 +12,7 @@ points but only ~10^3-10^4 voxels, and the 1 cm grid is the resolution the map k
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import cv2
@@ -64,10 +65,19 @@ class LiftedDetection:
 
 
 def voxel_extent(voxels: VoxelSet) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(min, max) corners of the occupied space (centres padded by half a voxel)."""
-    lo, hi = voxels.bounds()
-    half = voxels.size / 2
-    return lo - half, hi + half
+    """(min, max) corners of the occupied space (centres padded by half a voxel).
+
+    Read from the keys: they sort by i first, so its range is the first and last key's,
+    and j and k take one integer pass each (no float centres of every voxel)."""
+    keys = voxels.keys
+    if not keys.size:
+        raise VoxelError("an empty voxel set has no bounds")
+    field = (1 << BITS) - 1
+    j, k = (keys >> BITS) & field, keys & field
+    lo = np.array([keys[0] >> (2 * BITS), j.min(), k.min()], dtype=np.int64) - OFFSET
+    hi = np.array([keys[-1] >> (2 * BITS), j.max(), k.max()], dtype=np.int64) - OFFSET
+    size = np.float64(voxels.size)
+    return lo.astype(np.float64) * size, (hi + 1).astype(np.float64) * size
 
 
 EPS_SAMPLE = 4096
@@ -114,21 +124,23 @@ def adaptive_eps(
 def _largest_from_pairs(n: int, pairs: NDArray[np.int64], min_samples: int) -> NDArray[np.bool_]:
     """DBSCAN's largest cluster given all unordered neighbour pairs within eps."""
     keep = np.zeros(n, dtype=bool)
+    a, b = pairs[:, 0], pairs[:, 1]
     degree = np.bincount(pairs.reshape(-1), minlength=n) + 1
     core = degree >= min_samples
     if not core.any():
         return keep
-    both = core[pairs[:, 0]] & core[pairs[:, 1]]
-    cp = pairs[both]
-    graph = coo_matrix((np.ones(cp.shape[0], np.int8), (cp[:, 0], cp[:, 1])), shape=(n, n))
+    core_a, core_b = core[a], core[b]
+    both = core_a & core_b
+    ones = np.ones(int(both.sum()), np.int8)
+    graph = coo_matrix((ones, (a[both], b[both])), shape=(n, n))
     _, comp = connected_components(graph, directed=False)
     label = np.where(core, comp, -1)
-    # border points: take the cluster of any core neighbour
-    a, b = pairs[:, 0], pairs[:, 1]
-    border_a = ~core[a] & core[b]
-    border_b = core[a] & ~core[b]
-    label[a[border_a]] = comp[b[border_a]]
-    label[b[border_b]] = comp[a[border_b]]
+    if not core.all():
+        # border points: take the cluster of any core neighbour
+        border_a = ~core_a & core_b
+        border_b = core_a & ~core_b
+        label[a[border_a]] = comp[b[border_a]]
+        label[b[border_b]] = comp[a[border_b]]
     members = label[label >= 0]
     best = np.bincount(members).argmax()
     return label == best
@@ -151,12 +163,30 @@ def largest_dbscan_cluster(points: NDArray[Any], eps: float, min_samples: int) -
 def stencil(radius: float) -> NDArray[np.int64]:
     """Integer offsets o != 0 with |o| <= ``radius``, one of each +-o pair (o > 0 by sign of
     its first non-zero coordinate)."""
+    return _stencil(float(radius))
+
+
+@lru_cache(maxsize=64)
+def _stencil(radius: float) -> NDArray[np.int64]:
     r = int(np.floor(radius))
     g = np.arange(-r, r + 1, dtype=np.int64)
     o = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
     o = o[(o * o).sum(axis=1) <= radius * radius]
     first = np.where(o[:, 0] != 0, o[:, 0], np.where(o[:, 1] != 0, o[:, 1], o[:, 2]))
-    return o[first > 0]
+    out = o[first > 0]
+    out.flags.writeable = False
+    return out
+
+
+@lru_cache(maxsize=16)
+def _shells(radius: int) -> tuple[tuple[int, NDArray[np.int64]], ...]:
+    """(squared distance, offsets) of every non-zero offset within ``radius``, nearest first."""
+    r = np.arange(-radius, radius + 1, dtype=np.int64)
+    o = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    d2 = (o * o).sum(axis=1)
+    keep = (d2 > 0) & (d2 <= radius * radius)
+    o, d2 = o[keep], d2[keep]
+    return tuple((int(v), o[d2 == v]) for v in np.unique(d2).tolist())
 
 
 class _Grid:
@@ -182,27 +212,29 @@ class _Grid:
         cells = float(np.prod(dims.astype(np.float64)))
         return cells <= min(GRID_MAX_CELLS, cells_per_point * ijk.shape[0])
 
-    def knn_distance(self, rows: NDArray[np.int64], k: int, radius: int) -> NDArray[np.float64]:
+    def knn_distance(
+        self, rows: NDArray[np.int64], k: int, radius: int, enough: int | None = None
+    ) -> NDArray[np.float64]:
         """Distance of each of ``rows`` to its ``k``-th nearest other point (inf beyond
         ``radius``): occupied cells are counted shell by shell of equal squared distance,
-        and a point leaves the loop once it has ``k`` neighbours. Exact on the grid."""
-        r = np.arange(-radius, radius + 1, dtype=np.int64)
-        o = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
-        d2 = (o * o).sum(axis=1)
-        keep = (d2 > 0) & (d2 <= radius * radius)
-        o, d2 = o[keep], d2[keep]
-        delta = o @ self.strides
+        and a point leaves the loop once it has ``k`` neighbours. Exact on the grid.
+
+        With ``enough``, the loop also stops once that many points are done; the others
+        stay inf (they are farther than every finished one, so a percentile that only needs
+        the ``enough`` nearest is unchanged).
+        """
         out = np.full(rows.shape[0], np.inf)
         count = np.zeros(rows.shape[0], dtype=np.int64)
         active = np.arange(rows.shape[0])
-        for shell in np.unique(d2).tolist():
-            if not active.size:
+        stop = rows.shape[0] if enough is None else enough
+        for d2, offsets in _shells(radius):
+            if not active.size or rows.shape[0] - active.size >= stop:
                 break
             at = self.flat[rows[active]]
-            hits = self.table[at[:, None] + delta[d2 == shell][None, :]] >= 0
+            hits = self.table[at[:, None] + (offsets @ self.strides)[None, :]] >= 0
             count[active] += hits.sum(axis=1)
             done = count[active] >= k
-            out[active[done]] = np.sqrt(shell)
+            out[active[done]] = np.sqrt(d2)
             active = active[~done]
         return out
 
@@ -266,7 +298,10 @@ def _grid_cluster(
         return None
     grid = _Grid(ijk, max_radius)
     k = min(cfg.dbscan_knn, n - 1)
-    dist = grid.knn_distance(_sample_rows(n, EPS_SAMPLE), k, max_radius)
+    rows = _sample_rows(n, EPS_SAMPLE)
+    # numpy's linear percentile reads the order statistics at floor/ceil of q (m - 1)
+    enough = int(np.ceil(cfg.dbscan_eps_percentile / 100 * (rows.shape[0] - 1))) + 1
+    dist = grid.knn_distance(rows, k, max_radius, enough)
     with np.errstate(invalid="ignore"):  # inf - inf when eps lies beyond the radius
         eps = float(np.percentile(dist, cfg.dbscan_eps_percentile))
     if not np.isfinite(eps):
@@ -285,13 +320,43 @@ def _tree_cluster(ijk: NDArray[np.int64], cfg: MappingConfig) -> NDArray[np.bool
     return largest_dbscan_cluster(ijk, eps * (1 + 1e-6), cfg.dbscan_min_samples)
 
 
-def _coarse_cluster(ijk: NDArray[np.int64], cfg: MappingConfig) -> NDArray[np.bool_] | None:
-    """DBSCAN on cells of 2 x 2 x 2 voxels; a voxel is kept when its cell is."""
-    cells, inverse = np.unique(pack(ijk >> 1), return_inverse=True)
+def _coarse_cluster(
+    ijk: NDArray[np.int64], cfg: MappingConfig, level: int = 1
+) -> NDArray[np.bool_] | None:
+    """DBSCAN on cells of 2^level voxels a side; a voxel is kept when its cell is."""
+    cells, inverse = coarse_cells(ijk, level)
     if cells.shape[0] < cfg.dbscan_min_samples:
         return None
-    keep = _grid_cluster(unpack(cells), cfg, COARSE_MAX_RADIUS)
-    return None if keep is None else keep[inverse.reshape(-1)]
+    keep = _grid_cluster(cells, cfg, COARSE_MAX_RADIUS)
+    return None if keep is None else keep[inverse]
+
+
+def coarse_cells(ijk: NDArray[np.int64], level: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The distinct cells of 2^level voxels a side holding ``ijk`` (in raster order) and each
+    point's cell row. Counted on the dense cell box when it is small (no sort), else by
+    sorting the packed cell keys."""
+    c = ijk >> level
+    lo = c.min(axis=0)
+    dims = c.max(axis=0) - lo + 1
+    if float(np.prod(dims.astype(np.float64))) > max(1 << 16, 8 * c.shape[0]):
+        cells, inverse = np.unique(pack(c), return_inverse=True)
+        return unpack(cells), inverse.reshape(-1)
+    strides = np.array([dims[1] * dims[2], dims[2], 1], dtype=np.int64)
+    flat = (c - lo) @ strides
+    occupied = np.bincount(flat, minlength=int(np.prod(dims))) > 0
+    rank = np.cumsum(occupied) - 1
+    where = np.flatnonzero(occupied)
+    cells = np.stack(np.unravel_index(where, tuple(dims.tolist())), axis=1) + lo
+    return cells.astype(np.int64), rank[flat]
+
+
+def coarse_level(n: int, coarse_above: int) -> int:
+    """Halvings of the grid before DBSCAN for a set of ``n`` voxels: 0 up to
+    ``coarse_above``, 1 (2 cm) up to 4x that, then 2 (4 cm); a surface keeps ~1/4 of its
+    cells per halving, so the work stays near ``coarse_above`` cells."""
+    if coarse_above <= 0 or n <= coarse_above:
+        return 0
+    return 1 if n <= 4 * coarse_above else 2
 
 
 def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
@@ -302,10 +367,11 @@ def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
     :class:`_Grid` finds them, and eps, exactly (the k-d tree only where the grid does not
     fit).
 
-    Sets above ``cfg.dbscan_coarse_above`` voxels, and sparse ones whose eps is wider than
-    the grid's radius, run on cells of 2 voxels (ours): a close view of a table holds ~3 x
-    10^4 voxels, and DBSCAN there only has to cut off background that lies metres away,
-    which 2 cm cells do as well at a quarter of the cost.
+    Sets above ``cfg.dbscan_coarse_above`` voxels run on cells of 2 voxels, above 4x that on
+    cells of 4 (:func:`coarse_level`), and sparse ones (a mostly empty box, or eps wider
+    than the grid's radius) on cells of 2 (ours): a close view of a table holds ~3 x 10^4
+    voxels, and DBSCAN there only has to cut off background that lies metres away, which
+    coarser cells do as well at a fraction of the cost.
     """
     n = len(voxels)
     if n < cfg.dbscan_min_samples:
@@ -313,8 +379,9 @@ def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
     ijk = voxels.indices()
     coarse_above = cfg.dbscan_coarse_above
     keep = None
-    if coarse_above > 0 and n > coarse_above:
-        keep = _coarse_cluster(ijk, cfg)
+    level = coarse_level(n, coarse_above)
+    if level:
+        keep = _coarse_cluster(ijk, cfg, level)
     if keep is None:
         # a box mostly empty (bleed onto a far wall) is cheaper on 2 cm cells
         sparse_ok = np.inf if coarse_above <= 0 else SPARSE_CELLS_PER_POINT
@@ -438,18 +505,23 @@ def pixel_keys(
     ray_u = (np.arange(intr.width, dtype=np.float64) - intr.cx) / intr.fx
     ray_v = (np.arange(intr.height, dtype=np.float64) - intr.cy) / intr.fy
     keys = np.zeros(z.shape[0], dtype=np.int64)
+    z_max = float(z.max()) if z.size else 0.0
     for axis in range(3):
-        col = (rot[axis, 0] * ray_u + rot[axis, 2])[u]
-        col += (rot[axis, 1] * ray_v)[v]
-        col *= z
-        col += t[axis]
-        idx = np.floor(col).astype(np.int64)
-        if idx.size and (idx.min() < INDEX_MIN or idx.max() > INDEX_MAX):
+        per_u = rot[axis, 0] * ray_u + rot[axis, 2]
+        per_v = rot[axis, 1] * ray_v
+        # one bound from the small tables instead of a min/max pass over every pixel
+        reach = abs(t[axis]) + z_max * (np.abs(per_u).max() + np.abs(per_v).max())
+        if not reach < OFFSET - 1:
             raise VoxelError(
                 f"voxel index out of the key range [{INDEX_MIN}, {INDEX_MAX}] in frame "
                 f"{frame.frame_id}; use a larger voxel size or recentre the poses"
             )
-        keys |= (idx + OFFSET) << (BITS * (2 - axis))
+        col = per_u[u]
+        col += per_v[v]
+        col *= z
+        # shifted by OFFSET the index is positive, so truncation is the floor
+        col += t[axis] + OFFSET
+        keys |= col.astype(np.int64) << (BITS * (2 - axis))
     return keys
 
 
