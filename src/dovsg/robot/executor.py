@@ -360,6 +360,20 @@ class Executor:
             )
         return Attempt(False, "; ".join(reasons), target.id, detail)
 
+    def _clear_and_home(self, released: Pose, home: tuple[float, ...]) -> None:
+        """After a release: back out along the approach (up for a top-down gripper, away for
+        a side one, whose fingers still straddle the object), then home; when the swing home
+        is refused, from higher up."""
+        back = released.copy()
+        back[:3, 3] -= self.cfg.manipulation.pregrasp_m * released[:3, 2]
+        self.robot.move_arm_line(back)
+        if self.robot.move_arm_joints(home).ok:
+            return
+        up = self.robot.tcp_pose()
+        up[2, 3] += self.cfg.manipulation.lift_m
+        self.robot.move_arm_line(up)
+        self.robot.move_arm_joints(home)
+
     def _retreat(self, pre: Pose, home: tuple[float, ...]) -> None:
         """Back out along the approach to the pre-grasp, then home (each may be refused)."""
         self.robot.move_arm_line(pre)
@@ -452,8 +466,7 @@ class Executor:
             release_world = self.robot.base_pose() @ self.robot.tcp_pose()
             self.robot.open_gripper()
             self._tell("released", target)
-            self.robot.move_arm_line(cand.pre)  # straight up first: not through the object
-            self.robot.move_arm_joints(home)
+            self._clear_and_home(self.robot.tcp_pose(), home)
             ok = not self.robot.is_holding()
             detail: dict[str, Any] = {
                 "drop": cand.kind,
