@@ -7,6 +7,12 @@ the sampling density (near surfaces are dense, far ones sparse) without a tuned 
 
 DBSCAN runs on voxel centres rather than raw pixels (ours): a 640x480 mask holds up to ~10^5
 points but only ~10^3-10^4 voxels, and the 1 cm grid is the resolution the map keeps anyway.
+
+Cost (ours, issue 6 speed): a close view of furniture covers ~2 x 10^5 pixels and ~3 x 10^4
+voxels. The mapper lifts it with one pixel per voxel before sorting (:func:`first_pixels`,
+same voxel set); eps and the neighbour pairs come from a dense index of the voxel box
+(:class:`_Grid`, exact, no k-d tree); and sets over ``mapping.dbscan_coarse_above`` voxels,
+or mostly empty boxes (bleed onto a far wall), run DBSCAN on 2 or 4 cm cells.
 """
 
 from __future__ import annotations
@@ -448,9 +454,14 @@ def mask_voxels(
     intr = frame.intrinsics
     flat = np.flatnonzero(mask)
     z = frame.depth.reshape(-1)[flat].astype(np.float64)
+    # NaN fails both tests, and a positive lower bound rules out z <= 0
+    lowest = max(depth_min, float(np.nextafter(0.0, 1.0)))
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(z) & (z >= depth_min) & (z <= depth_max) & (z > 0)
-    flat, z = flat[ok], z[ok]
+        ok = (z >= lowest) & (z <= depth_max)
+        if not np.isfinite(depth_max):
+            ok &= np.isfinite(z)
+    if not ok.all():
+        flat, z = flat[ok], z[ok]
     v, u = np.divmod(flat, intr.width)
     stride = 1
     if pixels_per_voxel > 0 and z.size:
