@@ -34,7 +34,7 @@ def run(
     live_grasp: bool = typer.Option(
         None,
         "--live-grasp/--memory-grasp",
-        help="Grasp from live perception (default: on with --static, off otherwise).",
+        help="Grasp from what the robot sees now (default) or from the memory's points.",
     ),
     backend: str = typer.Option(
         None, "--planner", "-b", help="rules | local | openai (default: planner.backend)."

@@ -14,8 +14,9 @@ one of two memory policies:
 An instruction (not a list of subtasks) is re-planned on the updated memory when a subtask
 fails for good (:mod:`dovsg.robot.replan`, at most ``executor.max_replans`` times).
 
-``live_grasp`` (default: on for the static baseline, off otherwise) makes every Pick up look
-again and grasp from the points perception segments now (see
+``live_grasp`` (default: on, as the paper grasps with AnyGrasp on a crop of the current view;
+``False`` grasps from the memory's points) makes every Pick up look again and grasp from the
+points perception segments now (see
 :mod:`dovsg.robot.live_perception`).
 """
 
@@ -88,7 +89,7 @@ def run_task(
         if store is None:
             raise DovsgError("run_task: a Memory without a store needs an updater (or static)")
         updater = PipelineUpdater(store, cfg, perception)
-    live_on = static if live_grasp is None else live_grasp
+    live_on = True if live_grasp is None else live_grasp
     enc = encoder or build_text_encoder(cfg.perception)
     live = None
     if live_on:
