@@ -539,12 +539,27 @@ class NavigationConfig:
     min_voxels_per_cell: int = param(
         10, "ours", "release's 100 misses a 1 cm table top (25 voxels per 5 cm cell)"
     )
+    close_gap_cells: int = param(
+        1,
+        "ours",
+        "occupied cells this many cells apart are joined: a 320x240-mapped desk top had 17 % "
+        "of its cells under k (3 grew every edge by a cell and closed corridors)",
+    )
+    safety_margin_m: float = param(
+        0.03, "ours", "added to every robot radius: map error and odometry drift between fixes"
+    )
     standoff_m: float = param(0.45, "ours")
     max_goal_distance_m: float = param(
         0.55, "ours", "no goal cell this close to the target: unreachable (arrival test: 0.6 m)"
     )
     back_tolerance_m: float = param(
         0.3, "ours", "Go to back: a free cell this close to the start pose will do"
+    )
+    fallback_goal_distance_m: float = param(
+        0.57, "ours", "no goal cell within max_goal_distance_m: one this close will do (< 0.6 m)"
+    )
+    back_off_m: float = param(
+        0.1, "ours", "after the base bumps into something it reverses this far, then re-plans"
     )
     linear_pid: list[float] = param([0.8, 0.1, 0.05], "release")
     angular_pid: list[float] = param([0.85, 0.05, 0.05], "release")
@@ -631,6 +646,13 @@ class ExecutorConfig:
     reach_step_m: float = param(
         0.1, "ours", "Pick up out of the arm's reach: step the base this much closer, once"
     )
+    stop_replans: int = param(
+        2, "ours", "Go to: re-plans around a contact after a stop, on top of max_attempts"
+    )
+    arrival_slack_m: float = param(
+        0.03, "ours", "arrival check after the update: goal distance + this (test: 0.6 m)"
+    )
+    arrival_yaw_deg: float = param(15.0, "issue 11", "arrival: facing the target within this")
 
 
 @dataclass

@@ -11,7 +11,7 @@ from dovsg.graph import build_graph
 from dovsg.graph.layouts import box_voxels
 from dovsg.mapping.objects import MapObject
 from dovsg.planning.plan import GO_TO, PICK_UP, PLACE, Subtask
-from dovsg.robot.base_motion import pose_to_matrix
+from dovsg.robot.base_motion import matrix_to_pose, pose_to_matrix
 from dovsg.robot.dummy import DummyRobot, Rect
 from dovsg.robot.executor import Executor, Memory, MemoryUpdate
 from dovsg.robot.memory_link import PICKED, PLACED, SkillEvent
@@ -95,14 +95,33 @@ def test_not_found_stops_the_episode_and_place_needs_a_held_object(tmp_path: Pat
 
 def test_relocalised_pose_replaces_the_odometry(tmp_path: Path) -> None:
     robot = _robot()
-    fixed = pose_to_matrix(-0.8, -0.8, 0.0)
+    fixed: list[np.ndarray] = []
 
     def update(memory: Memory, obs: Observation) -> MemoryUpdate:
-        return MemoryUpdate(memory, fixed)
+        # the relocalisation finds the base 3 cm off where the odometry has it
+        x, y, yaw = matrix_to_pose(robot.base_pose())
+        fixed.append(pose_to_matrix(x + 0.03, y, yaw))
+        return MemoryUpdate(memory, fixed[-1])
 
     ex = Executor(robot, _memory(), WordEncoder(), Config(), update=update, work_dir=tmp_path)
     entry = ex.run_subtask(Subtask(GO_TO, "apple"))
-    assert entry.ok and np.allclose(robot.base_pose(), fixed)
+    assert entry.ok and len(fixed) == 1 and np.allclose(robot.base_pose(), fixed[0])
+
+    # relocalised back at the start: the arrival does not count, the next try drives again
+    start = pose_to_matrix(-0.8, -0.8, 0.0)
+    robot2 = _robot()
+    ex2 = Executor(
+        robot2,
+        _memory(),
+        WordEncoder(),
+        Config(),
+        update=lambda memory, obs: MemoryUpdate(memory, start),
+        work_dir=tmp_path / "2",
+    )
+    entry2 = ex2.run_subtask(Subtask(GO_TO, "apple"))
+    assert not entry2.ok and len(entry2.attempts) == Config().executor.max_attempts
+    assert all(a.reason.startswith("after the memory update") for a in entry2.attempts)
+    assert np.allclose(robot2.base_pose(), start)
 
 
 def test_go_to_an_unreachable_match_fails_and_tries_the_next(tmp_path: Path) -> None:

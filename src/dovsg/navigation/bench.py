@@ -27,8 +27,7 @@ from dovsg.navigation.grid import (
     NavigationError,
     OccupancyGrid,
     build_grid,
-    layered_traversable,
-    split_profile,
+    robot_masks,
 )
 from dovsg.navigation.planner import PlanCosts, astar, cost_map, plan_path
 
@@ -269,9 +268,8 @@ def run_room(room: str, seed: int, cfg: Config, pairs: int) -> tuple[list[Episod
             base_r = probe.description.base_radius_m
         finally:
             probe.remove()
-        drive_bands, _ = split_profile(profile, base_r)
-        _, free = layered_traversable(voxels, drive_bands, nav)
-        _, turn_free = layered_traversable(voxels, profile, nav)
+        masks = robot_masks(voxels, profile, base_r, nav)  # the executor's own masks
+        free, turn_free = masks.free, masks.turn_free
         for target in _targets(world, rng, pairs, nav.band_max_m):
             lo, hi = world.aabb(target)
             ok = feasible_starts(grid, free, turn_free, starts, lo, hi, REACH_MARGIN_M)

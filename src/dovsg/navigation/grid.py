@@ -95,6 +95,7 @@ def build_grid(
     observed: NDArray[np.bool_] | None = None,
     margin_m: float = 0.0,
     floor_xy: NDArray[np.float64] | None = None,
+    obstacles_xy: NDArray[np.float64] | None = None,
 ) -> OccupancyGrid:
     """Occupancy grid of the voxels' floor extent (or ``bounds`` = ((xmin, ymin), (xmax, ymax))).
 
@@ -102,7 +103,8 @@ def build_grid(
     module docstring. ``margin_m`` pads the grid with unobserved cells. ``floor_xy`` ((M, 2),
     optional: where views saw the floor, see :func:`dovsg.navigation.evidence.floor_cells`)
     replaces the bounding box: observed = cells with floor seen or with map voxels (holes of
-    one cell closed), and the grid's extent covers the floor too."""
+    one cell closed), and the grid's extent covers the floor too. ``obstacles_xy`` ((K, 2),
+    optional): points whose cells are obstacles whatever the voxels say (contacts)."""
     cfg = cfg or NavigationConfig()
     pts = _centres(voxels)
     floor = None if floor_xy is None else np.asarray(floor_xy, np.float64).reshape(-1, 2)
@@ -146,6 +148,19 @@ def build_grid(
         flat = cr[ok, 1] * w + cr[ok, 0]
         counts = np.bincount(flat, minlength=h * w)
     occupied = counts.reshape(h, w) >= cfg.min_voxels_per_cell
+    if cfg.close_gap_cells > 0:
+        # a sparse map (320x240 views) leaves cells of a table top below k: close the gaps
+        # between occupied cells (a gap this narrow is no way through for a robot anyway)
+        size = 2 * cfg.close_gap_cells + 1
+        occupied = occupied | ndimage.binary_closing(
+            occupied, np.ones((size, size), bool), border_value=0
+        )
+    if obstacles_xy is not None and len(obstacles_xy):
+        # obstacles known without voxels (where the base bumped into something)
+        ob = np.asarray(obstacles_xy, np.float64).reshape(-1, 2)
+        cr = np.floor((ob - origin) / cell).astype(np.int64)
+        ok = (cr[:, 0] >= 0) & (cr[:, 0] < w) & (cr[:, 1] >= 0) & (cr[:, 1] < h)
+        occupied[cr[ok, 1], cr[ok, 0]] = True
     return OccupancyGrid(
         origin=np.asarray(origin, dtype=np.float64),
         cell_m=cell,
@@ -171,13 +186,15 @@ def layered_traversable(
     *,
     observed: NDArray[np.bool_] | None = None,
     floor_xy: NDArray[np.float64] | None = None,
+    obstacles_xy: NDArray[np.float64] | None = None,
+    margin_m: float = 0.0,
 ) -> tuple[OccupancyGrid, NDArray[np.bool_]]:
     """One grid per height band on a common frame, each inflated by its own radius; a cell is
     traversable when it is in all of them. Returns (the grid of the whole band, the mask)."""
     cfg = cfg or NavigationConfig()
     if not profile:
         raise NavigationError("empty robot height profile")
-    full = build_grid(voxels, cfg, observed=observed, floor_xy=floor_xy)
+    full = build_grid(voxels, cfg, observed=observed, floor_xy=floor_xy, obstacles_xy=obstacles_xy)
     h, w = full.shape
     hi = full.origin + (np.array([w, h]) - 0.5) * full.cell_m
     bounds = (full.origin + 0.5 * full.cell_m, hi)
@@ -186,10 +203,17 @@ def layered_traversable(
         sub = NavigationConfig(
             **{**cfg.__dict__, "band_min_m": band.z_min_m, "band_max_m": band.z_max_m}
         )
-        g = build_grid(voxels, sub, bounds=bounds, observed=full.observed, floor_xy=floor_xy)
+        g = build_grid(
+            voxels,
+            sub,
+            bounds=bounds,
+            observed=full.observed,
+            floor_xy=floor_xy,
+            obstacles_xy=obstacles_xy,
+        )
         if g.shape != full.shape:
             raise NavigationError(f"band grid {g.shape} != {full.shape}")
-        free &= g.traversable(band.radius_m)
+        free &= g.traversable(band.radius_m + margin_m)
     return full, free
 
 
@@ -203,3 +227,50 @@ def split_profile(
         if b.radius_m > base_radius_m + wide_m:
             return profile[:i] or profile[:1], profile[i:]
     return profile, []
+
+
+@dataclass(frozen=True)
+class RobotMasks:
+    """What the executor plans on: the grid of the whole band, where the base may drive and
+    where it may also turn in place (a goal, a path corner)."""
+
+    grid: OccupancyGrid
+    free: NDArray[np.bool_]
+    turn_free: NDArray[np.bool_]
+
+
+def robot_masks(
+    voxels: Sequence[VoxelSet],
+    profile: Sequence[BandRadius] | None,
+    base_radius_m: float,
+    cfg: NavigationConfig | None = None,
+    *,
+    floor_xy: NDArray[np.float64] | None = None,
+    obstacles_xy: NDArray[np.float64] | None = None,
+) -> RobotMasks:
+    """The drive and turn masks of a robot with per-height radii ``profile`` (None: a disc of
+    ``base_radius_m``); the base's disc grown by ``navigation.safety_margin_m`` (the profile's
+    radii carry their own margin: :func:`dovsg.navigation.bench.height_profile`).
+
+    Driving needs the drive bands of :func:`split_profile` **and** the base's disc clear of
+    everything in the whole band: a mapped table top or counter edge stands for the legs,
+    drawer fronts and plinths under it that the views rarely see (the camera looks down on
+    them), so the base never plans under an overhang, and a low top (a coffee table at 0.4 m)
+    counts for the base at its own height. Turning needs every band. The same masks serve the
+    executor, the trial draw and the benchmarks, so that what is drawn as reachable is what
+    the executor can plan."""
+    cfg = cfg or NavigationConfig()
+    margin = cfg.safety_margin_m
+    grid = build_grid(voxels, cfg, floor_xy=floor_xy, obstacles_xy=obstacles_xy)
+    base_free = grid.traversable(base_radius_m + margin)
+    if not profile:
+        return RobotMasks(grid, base_free, base_free)
+    drive_bands, _ = split_profile(list(profile), base_radius_m)
+    _, drive = layered_traversable(
+        voxels, drive_bands, cfg, floor_xy=floor_xy, obstacles_xy=obstacles_xy
+    )
+    _, turn = layered_traversable(
+        voxels, profile, cfg, floor_xy=floor_xy, obstacles_xy=obstacles_xy
+    )
+    free = drive & base_free
+    return RobotMasks(grid, free, turn & free)

@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 from dovsg.navigation.grid import NavigationError, OccupancyGrid
 
 _SQRT2 = float(np.sqrt(2.0))
+FACE_PREFERENCE_M = 0.1  # ours: how much stand-off error a goal square to a face is worth
 _STEPS = [(-1, -1, _SQRT2), (-1, 0, 1.0), (-1, 1, _SQRT2), (0, -1, 1.0), (0, 1, 1.0)]
 _STEPS += [(1, -1, _SQRT2), (1, 0, 1.0), (1, 1, _SQRT2)]
 
@@ -169,13 +170,23 @@ def select_goal(
     standoff_m: float,
     max_distance_m: float | None = None,
     goal_ok: NDArray[np.bool_] | None = None,
+    face_m: float | None = 0.05,
+    face_tol_m: float = 0.025,
 ) -> NavGoal:
     """The reachable free cell whose distance to the target's nearest point is closest to
     ``standoff_m`` (ties broken by the straight distance from the start), facing that point.
 
     ``max_distance_m`` (optional) rejects cells farther than that from the target;
     ``goal_ok`` (optional, (H, W)) restricts the goal to those cells (e.g. where the robot can
-    turn in place to face the target)."""
+    turn in place to face the target).
+
+    ``face_m`` (None: off): cells that face a *face* of the target rank first: the target's
+    points continue ``face_m`` to either side of the nearest point, square to the bearing
+    (within ``face_tol_m``). Facing a corner or an end, a part the map misses (the far end of
+    a desk, a stand's side) can be the true nearest point, far off the robot's heading; in
+    front of a face it cannot. Targets under ``4 * face_m`` across (small objects) have no
+    face: the rule is off for them.
+    """
     tp = np.asarray(target_points, dtype=np.float64).reshape(-1, 3)[:, :2]
     if not len(tp):
         raise NavigationError("target has no points")
@@ -195,12 +206,40 @@ def select_goal(
             f"{goal_ok is not None})"
         )
     score = np.abs(d - standoff_m) + 1e-3 * np.linalg.norm(xy - np.asarray(start_xy), axis=1)
+    if face_m is not None and float(np.ptp(tp, axis=0).max()) >= 4 * face_m:
+        # square to a face beats a corner cell up to 0.1 m closer to the stand-off
+        score += np.where(_faces(tp, xy, nearest, ok, face_m, face_tol_m), 0.0, FACE_PREFERENCE_M)
     score[~ok] = np.inf
     k = int(np.argmin(score))
     look = tp[nearest[k]] - xy[k]
     return NavGoal(
         float(xy[k, 0]), float(xy[k, 1]), float(np.arctan2(look[1], look[0])), float(d[k])
     )
+
+
+def _faces(
+    tp: NDArray[np.float64],
+    xy: NDArray[np.float64],
+    nearest: NDArray[np.int64],
+    ok: NDArray[np.bool_],
+    side_m: float,
+    tol_m: float,
+) -> NDArray[np.bool_]:
+    """(N,) whether the target's points continue ``side_m`` to both sides of each cell's
+    nearest point, square to the bearing (only the ``ok`` cells are checked)."""
+    out = np.zeros(len(xy), dtype=bool)
+    idx = np.flatnonzero(ok)
+    if not len(idx):
+        return out
+    near = tp[nearest[idx]]
+    look = near - xy[idx]
+    look /= np.maximum(np.linalg.norm(look, axis=1, keepdims=True), 1e-9)
+    side = np.stack([-look[:, 1], look[:, 0]], axis=1) * side_m
+    tree = cKDTree(tp)
+    d_left, _ = tree.query(near + side)
+    d_right, _ = tree.query(near - side)
+    out[idx] = (d_left <= tol_m) & (d_right <= tol_m)
+    return out
 
 
 @dataclass(frozen=True)
@@ -221,6 +260,8 @@ def plan_path(
     max_distance_m: float | None = None,
     free: NDArray[np.bool_] | None = None,
     turn_free: NDArray[np.bool_] | None = None,
+    fallback_distance_m: float | None = None,
+    escape_m: float = 0.3,
 ) -> Plan:
     """Inflate, choose the goal, search, shorten. The start cell is freed if the robot sits
     inside the inflated margin (after a drift) so it can always drive out.
@@ -228,7 +269,13 @@ def plan_path(
     ``free`` (optional) replaces ``grid.traversable(radius_m)``, e.g. the AND of several
     height bands each inflated by the robot's radius there (:func:`layered_traversable`);
     ``turn_free`` (optional) marks cells where turning in place is safe: the goal must be one
-    (the robot turns there to face the target) and path corners prefer them."""
+    the robot turns there to face the target) and path corners prefer them.
+
+    ``fallback_distance_m`` (optional): when no goal cell lies within ``max_distance_m``, one
+    within this distance will do (a target deep on a table). A start inside the inflated
+    margin (after a drift, or backed off after a bump) may leave through the cells within
+    ``escape_m`` that are at least as clear as the start, so a plan can always drive out
+    without going closer to what it is near."""
     free = grid.traversable(radius_m) if free is None else free
     start_rc = grid.cell_of(start_xy)
     if not bool(grid.inside(start_rc)):
@@ -237,9 +284,24 @@ def plan_path(
     if not free[sr, sc]:
         if grid.blocked[sr, sc]:
             raise NavigationError(f"start {start_xy} is on an obstacle or unobserved cell")
-        free = free.copy()
+        clear = grid.clearance_m()
+        h, w = grid.shape
+        rr, cc = np.ogrid[:h, :w]
+        near = (rr - sr) ** 2 + (cc - sc) ** 2 <= (escape_m / grid.cell_m) ** 2
+        free = free | (near & ~grid.blocked & (clear >= clear[sr, sc] - 1e-9))
         free[sr, sc] = True
-    goal = select_goal(grid, free, start_xy, target_points, standoff_m, max_distance_m, turn_free)
+    try:
+        goal = select_goal(
+            grid, free, start_xy, target_points, standoff_m, max_distance_m, turn_free
+        )
+    except NavigationError:
+        if fallback_distance_m is None or max_distance_m is None:
+            raise
+        if fallback_distance_m <= max_distance_m:
+            raise
+        goal = select_goal(
+            grid, free, start_xy, target_points, standoff_m, fallback_distance_m, turn_free
+        )
     goal_rc = grid.cell_of((goal.x, goal.y))
     cells = astar(free, cost_map(grid, costs), (sr, sc), (int(goal_rc[0]), int(goal_rc[1])))
     if cells is None:  # select_goal only picks reachable cells

@@ -128,8 +128,10 @@ class DummyRobot:
             inside = np.flatnonzero(d < r)
             if inside.size:
                 i = int(inside[0])
-                x, y = samples[i, :2]
-                return i, Collision(rect.label, rect.label, (float(x), float(y), 0.0), "base")
+                # the contact: the rectangle's point nearest the base centre
+                x = float(np.clip(samples[i, 0], rect.x_min, rect.x_max))
+                y = float(np.clip(samples[i, 1], rect.y_min, rect.y_max))
+                return i, Collision(rect.label, rect.label, (x, y, 0.0), "base")
         return None
 
     def move_base(self, waypoints: Sequence[Waypoint]) -> MotionResult:

@@ -38,11 +38,10 @@ from dovsg.navigation import (
     BandRadius,
     NavigationError,
     PathFollower,
-    build_grid,
+    RobotMasks,
     drive,
-    layered_traversable,
     plan_path,
-    split_profile,
+    robot_masks,
 )
 from dovsg.perception.base import TextEncoder
 from dovsg.planning.grounding import Grounded, NotFound, ground
@@ -59,7 +58,7 @@ from dovsg.robot.memory_link import (
     MemoryUpdater,
     SkillEvent,
 )
-from dovsg.robot.protocol import Robot
+from dovsg.robot.protocol import Collision, Robot
 from dovsg.robot.replan import Replan
 from dovsg.types import Pose
 
@@ -139,6 +138,9 @@ class Executor:
         self.path_xy: list[tuple[float, float]] = []
         self.true_path_xy: list[tuple[float, float]] = []
         self.stops_xy: list[tuple[float, float]] = []
+        # where the base bumped into something: obstacles for every later plan (the map may
+        # not hold them: a drawer opened after the scan, a leg under a table top)
+        self.bumps_xy: list[tuple[float, float]] = []
 
     # ---- memory --------------------------------------------------------------------------
     def observe(self, event: SkillEvent) -> dict[str, Any] | None:
@@ -191,35 +193,39 @@ class Executor:
             self.monitor(moment, self._sub, target)
 
     # ---- skills --------------------------------------------------------------------------
-    def _masks(self) -> tuple[np.ndarray | None, np.ndarray | None]:
-        if not self.profile:
-            return None, None
-        nav = self.cfg.navigation
-        voxels = [o.voxels for o in self.memory.objects]
-        drive_bands, _ = split_profile(self.profile, self.robot.description.base_radius_m)
-        floor = self.memory.floor_xy
-        _, free = layered_traversable(voxels, drive_bands, nav, floor_xy=floor)
-        _, turn_free = layered_traversable(voxels, self.profile, nav, floor_xy=floor)
-        return free, turn_free
+    def _masks(self) -> RobotMasks:
+        """The grid and the drive / turn masks on the memory as it is now, with the bumps."""
+        bumps = np.asarray(self.bumps_xy, dtype=np.float64).reshape(-1, 2)
+        if len(bumps):  # a contact marks the cells around it (the part is a few cm wide)
+            ring = self.cfg.navigation.cell_m * np.array(
+                [[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]]
+            )
+            bumps = (bumps[:, None, :] + ring[None]).reshape(-1, 2)
+        return robot_masks(
+            [o.voxels for o in self.memory.objects],
+            self.profile,
+            self.radius_m,
+            self.cfg.navigation,
+            floor_xy=self.memory.floor_xy,
+            obstacles_xy=bumps,
+        )
 
     def go_to(self, target: Grounded) -> Attempt:
         nav = self.cfg.navigation
-        grid = build_grid(
-            [o.voxels for o in self.memory.objects], nav, floor_xy=self.memory.floor_xy
-        )
-        free, turn_free = self._masks()
+        masks = self._masks()
         x, y, _ = matrix_to_pose(self.robot.base_pose())
         back = target.id == BACK
         try:
             plan = plan_path(
-                grid,
+                masks.grid,
                 self.radius_m,
                 (x, y),
                 target.points,
                 0.0 if back else nav.standoff_m,
                 max_distance_m=nav.back_tolerance_m if back else nav.max_goal_distance_m,
-                free=free,
-                turn_free=turn_free,
+                free=masks.free,
+                turn_free=masks.turn_free,
+                fallback_distance_m=None if back else nav.fallback_goal_distance_m,
             )
         except NavigationError as exc:
             return Attempt(False, f"no path: {exc}", target.id)
@@ -227,6 +233,7 @@ class Executor:
         follower = PathFollower(plan.waypoints, goal_yaw, nav)
 
         ticks = 0
+        hits: list[Collision] = []
 
         def send(v: float, w: float, dt: float) -> tuple[bool, str]:
             nonlocal ticks
@@ -234,19 +241,58 @@ class Executor:
             ticks += 1
             if ticks % 5 == 0:  # 4 Hz is plenty for a plot
                 self._record()
+            if res.collision is not None:
+                hits.append(res.collision)
             return res.ok, res.reason
 
         self._record()
 
         res = drive(follower, lambda: matrix_to_pose(self.robot.base_pose()), send)
-        self._record()
-        detail = {
+        detail: dict[str, Any] = {
             "goal": [plan.goal.x, plan.goal.y, goal_yaw],
+            "goal_distance_m": round(plan.goal.distance_m, 3),
             "ticks": res.steps,
             "path_m": round(plan.length_m, 3),
             "collided": res.collided,
         }
+        if hits:
+            # remember the contact (the next plan avoids it) and back away from it, so the
+            # re-plan starts from a pose the base can turn in
+            hx, hy, _ = hits[-1].point
+            self.bumps_xy.append((round(float(hx), 3), round(float(hy), 3)))
+            detail["bump_xy"] = list(self.bumps_xy[-1])
+            detail["backed_off_m"] = self._back_off(nav.back_off_m)
+        self._record()
         return Attempt(res.reached, res.message, target.id, detail)
+
+    def _back_off(self, distance_m: float) -> float:
+        """Reverse ``distance_m`` (slowly; a collision behind stops it); the odometry's count."""
+        if distance_m <= 0:
+            return 0.0
+        speed = self.cfg.navigation.max_linear_mps / 3
+        res = self.robot.move_base_velocity(-speed, 0.0, distance_m / speed)
+        return round(float(res.travelled_m), 3)
+
+    def arrival_problem(self, target: Grounded) -> str:
+        """Why the base, where it now believes it is, does not meet the arrival test for
+        ``target``'s points ('' when it does): within the goal distance (+ slack) of the
+        nearest point, facing it within ``executor.arrival_yaw_deg``. Run after the memory
+        update on arrival: a moved object shows up there."""
+        ex = self.cfg.executor
+        x, y, yaw = matrix_to_pose(self.robot.base_pose())
+        tp = np.asarray(target.points, dtype=np.float64).reshape(-1, 3)[:, :2]
+        if not len(tp):
+            return "target has no points"
+        d = np.hypot(tp[:, 0] - x, tp[:, 1] - y)
+        k = int(np.argmin(d))
+        limit = self.cfg.navigation.max_goal_distance_m + ex.arrival_slack_m
+        if d[k] > limit:
+            return f"{target.label} ({target.id}) is {d[k]:.2f} m away (> {limit:.2f} m)"
+        bearing = float(np.arctan2(tp[k, 1] - y, tp[k, 0] - x))
+        err = abs(float(np.rad2deg((bearing - yaw + np.pi) % (2 * np.pi) - np.pi)))
+        if err > ex.arrival_yaw_deg:
+            return f"facing {target.label} ({target.id}) {err:.0f} deg off"
+        return ""
 
     def _grasp_points(self, target: Grounded) -> tuple[np.ndarray, dict[str, Any]]:
         """The target's points in the base frame: live perception when configured (falling
@@ -509,7 +555,9 @@ class Executor:
             entry.attempts.append(Attempt(False, f"unknown action {sub.action!r}"))
             return entry
         failed: set[str] = set()
-        for _ in range(max(1, self.cfg.executor.max_attempts)):
+        tries = max(1, self.cfg.executor.max_attempts)
+        stops = 0  # Go to: re-plans after a stop, on top of the tries
+        while len(entry.attempts) < tries + stops:
             back = sub.action == GO_TO and phrase.strip().lower() == BACK
             target = self._back_target() if back else self._ground(phrase, frozenset(failed))
             if isinstance(target, NotFound):
@@ -517,8 +565,27 @@ class Executor:
                 break
             if sub.action == GO_TO:
                 attempt = self.go_to(target)
+                entry.attempts.append(attempt)
+                upd = self.observe(self._event(sub, attempt))
+                if upd is not None:
+                    attempt.detail["memory_update"] = upd
                 if attempt.ok and not back:
-                    self._tell("arrived", target)
+                    # the update on arrival may show the target elsewhere (it was moved):
+                    # then this arrival is not one; the next try plans on the new memory
+                    now = self._ground(phrase, frozenset(failed))
+                    problem = self.arrival_problem(now) if isinstance(now, Grounded) else ""
+                    if problem:
+                        attempt.ok = False
+                        attempt.reason = f"after the memory update: {problem}"
+                        continue
+                    self._tell("arrived", now if isinstance(now, Grounded) else target)
+                if attempt.ok:
+                    break
+                if "no path" in attempt.reason:
+                    failed.add(target.id)  # unreachable: try the next best match
+                elif attempt.detail.get("bump_xy") and stops < self.cfg.executor.stop_replans:
+                    stops += 1  # a stop re-plans around the contact without using a try
+                continue
             elif sub.action == PICK_UP:
                 attempt = self.pick_up(target)
             else:
@@ -529,8 +596,6 @@ class Executor:
                 attempt.detail["memory_update"] = upd
             if attempt.ok:
                 break
-            if sub.action == GO_TO and "no path" in attempt.reason:
-                failed.add(target.id)  # unreachable: try the next best match
         return entry
 
     def run(self, subtasks: list[Subtask], replan: Replan | None = None) -> list[SubtaskLog]:

@@ -119,7 +119,7 @@ class _Reach:
     executor plans on it) or of the navigation benchmark's oracle voxels."""
 
     def __init__(self, world: SimWorld, cfg: Config, voxels: Sequence[Any] | None = None) -> None:
-        from dovsg.navigation import build_grid, layered_traversable, split_profile
+        from dovsg.navigation import build_grid, robot_masks
         from dovsg.navigation.bench import START_CLEARANCE_M, height_profile, oracle_voxels
         from dovsg.sim.sim_robot import SimRobot
 
@@ -150,9 +150,9 @@ class _Reach:
             base_r = probe.description.base_radius_m
         finally:
             probe.remove()
-        drive_bands, _ = split_profile(profile, base_r)
-        _, self.free = layered_traversable(voxels, drive_bands, nav)
-        _, self.turn_free = layered_traversable(voxels, profile, nav)
+        # the executor's own masks (dovsg.robot.executor plans on robot_masks too)
+        masks = robot_masks(voxels, profile, base_r, nav)
+        self.free, self.turn_free = masks.free, masks.turn_free
 
     def _components(self, world: SimWorld, inst: Instance) -> set[int]:
         """Free-space components holding a turn-safe goal cell near ``inst``'s box."""
@@ -182,6 +182,19 @@ class _Reach:
             return np.zeros((0, 2), dtype=np.int64)
         return np.argwhere(self.starts & np.isin(self._labels, sorted(comps)))
 
+    def accepts(self, world: SimWorld, insts: list[Instance], xy: np.ndarray) -> np.ndarray:
+        """(N,) which world points ``xy`` (N, 2) are start cells of :meth:`starts_for`."""
+        cells = self.starts_for(world, insts)
+        if not len(cells):
+            return np.zeros(len(xy), dtype=bool)
+        mask = np.zeros(self.grid.shape, dtype=bool)
+        mask[cells[:, 0], cells[:, 1]] = True
+        rc = self.grid.cell_of(xy)
+        ok = self.grid.inside(rc)
+        out = np.zeros(len(xy), dtype=bool)
+        out[ok] = mask[rc[ok, 0], rc[ok, 1]]
+        return out
+
     def graspable(self, world: SimWorld, inst: Instance) -> bool:
         """The object's narrow side (in its own frame for primitives; a rotated box's world
         AABB overstates it) fits the open gripper."""
@@ -196,12 +209,33 @@ class _Reach:
         return width < self.opening - GRASP_MARGIN_M
 
 
+class _BothReach:
+    """Reachable on the map's grid (what the executor plans on) **and** on the oracle grid
+    of the true geometry: a map misses parts (a desk's far end, legs, an opened drawer), and
+    a target the map alone calls reachable may need the base where the furniture really is."""
+
+    def __init__(self, mapped: _Reach, oracle: _Reach) -> None:
+        self.mapped, self.oracle = mapped, oracle
+        self.grid, self.ok = mapped.grid, mapped.ok and oracle.ok
+        self.opening = getattr(mapped, "opening", 0.0)
+
+    def starts_for(self, world: SimWorld, insts: list[Instance]) -> np.ndarray:
+        cells = self.mapped.starts_for(world, insts)
+        if not len(cells):
+            return cells
+        keep = self.oracle.accepts(world, insts, self.grid.centre_of(cells))
+        return cells[keep]
+
+    def graspable(self, world: SimWorld, inst: Instance) -> bool:
+        return self.mapped.graspable(world, inst)
+
+
 def _combinations(
     objects: list[Instance],
     furniture: list[Instance],
     parents: dict[str, tuple[str, str]],
     x: Instance,
-    reach: _Reach | None,
+    reach: _Reach | _BothReach | None,
     world: SimWorld,
     rng: np.random.Generator,
     wanted: Callable[[list[Instance]], bool],
@@ -245,14 +279,20 @@ REJECTIONS: Counter[str] = Counter()  # why draws were regenerated (for error me
 
 def _reach_of(
     run: Path, world: SimWorld, cfg: Config, voxels: Sequence[Any] | None = None
-) -> _Reach:
+) -> _Reach | _BothReach:
     """One reachability grid per run (ours, for speed: it takes ~10 s). It is built on the
     world before the change; changes move small objects, which barely alter the floor plan,
-    and the targets' own boxes are taken from the changed world."""
-    key = f"{Path(run).resolve()}:{'oracle' if voxels is None else id(voxels)}"
+    and the targets' own boxes are taken from the changed world. With a map's ``voxels`` a
+    start must reach every target on the map's grid and on the oracle grid."""
+    oracle_key = f"{Path(run).resolve()}:oracle"
+    if oracle_key not in _REACH:
+        _REACH[oracle_key] = _Reach(world, cfg, None)
+    if voxels is None:
+        return _REACH[oracle_key]
+    key = f"{Path(run).resolve()}:{id(voxels)}"
     if key not in _REACH:
         _REACH[key] = _Reach(world, cfg, voxels)
-    return _REACH[key]
+    return _BothReach(_REACH[key], _REACH[oracle_key])
 
 
 def _surface(world: SimWorld, inst: Instance) -> bool:

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from dovsg.config import Config
+from dovsg.eval.criteria import Verdict
 from dovsg.eval.longterm import scoring
-from dovsg.eval.longterm.criteria import arrived, condition_holds, picked
+from dovsg.eval.longterm.criteria import arrived, condition_holds, picked, rests_on
 from dovsg.eval.longterm.methods import (
     load_state,
     memory_bytes,
@@ -52,7 +53,7 @@ class Judge:
         self.steps: list[Any] = []
         self.targets: list[str] = []
         self.z0 = 0.0
-        self.verdicts: dict[int, bool] = {}
+        self.verdicts: dict[int, Any] = {}  # subtask index -> Verdict
 
     def start(self, steps: list[Any], targets: list[str]) -> None:
         self.steps, self.targets, self.verdicts = steps, targets, {}
@@ -141,7 +142,9 @@ def run_episode(
     tasks: list[dict[str, Any]] = []
     with SimWorld(load_world(trial_dir / "change" / "world.json")) as world:
         by_gt = {i.gt_id: i for i in world.instances}
-        robot = _place_robot(world, initial, trial["start"], cfg, seed)
+        floor0 = floor_of(paths.memory(key.room_id), cfg)  # the initial scan's floor
+        floor = floor_of(mem_dir, cfg) if method == "rebuild" else floor0
+        robot = _place_robot(world, initial, trial["start"], cfg, seed, floor0)
         log["start_used"] = [round(float(v), 4) for v in matrix_to_pose(robot.true_base_pose())]
         try:
             profile = height_profile(robot, cfg)
@@ -149,8 +152,8 @@ def run_episode(
             store = None
             if method == "dovsg" and localisation == "oracle":
                 dstate = load_state(mem_dir, cfg, keyframes=True)
-                updater: Any = LocalUpdater(dstate, robot, cfg)
-                memory = Memory(list(dstate.objects), dstate.graph, 1)
+                updater: Any = LocalUpdater(dstate, robot, cfg, floor)
+                memory = Memory(list(dstate.objects), dstate.graph, 1, floor)
             elif method == "dovsg":  # the full store pipeline with real relocalisation
                 store = scratch / "memory"
                 shutil.copytree(mem_dir, store)
@@ -161,7 +164,7 @@ def run_episode(
                 if localisation != "oracle":
                     reloc = load_state(mem_dir, cfg, keyframes=True).relocaliser
                 updater = PoseOnly(robot, reloc)
-                memory = Memory(list(state.objects), state.graph, 1)
+                memory = Memory(list(state.objects), state.graph, 1, floor)
             judge = Judge(robot, world, by_gt, cfg)
             for t, task in enumerate(trial["tasks"]):
                 steps = subtasks[4 * t : 4 * t + 4]
@@ -182,9 +185,11 @@ def run_episode(
                     monitor=judge,
                 )
                 if method != "dovsg":
-                    memory = Memory(list(state.objects), state.graph, 1)
+                    memory = Memory(list(state.objects), state.graph, 1, floor)
                 elif store is None:
-                    memory = Memory(list(dstate.objects), dstate.graph, dstate.version)
+                    memory = Memory(
+                        list(dstate.objects), dstate.graph, dstate.version, updater.floor_xy
+                    )
                 world.settle(240)
                 tasks.append(
                     _judge_task(ep, judge, robot, world, by_gt, targets, t + 1)
@@ -241,7 +246,21 @@ def run_episode(
     return log
 
 
-def _place_robot(world: Any, initial: Any, start: list[float], cfg: Config, seed: int) -> Any:
+def floor_of(memory: Path, cfg: Config) -> Any:
+    """The floor cells a memory's keyframes saw (navigation's free-space evidence, as
+    :func:`dovsg.robot.pipeline_updater.load_store_memory` gives the executor), or None."""
+    from dovsg.memory import load_memory
+    from dovsg.navigation.evidence import floor_cells
+
+    snap = load_memory(memory, 1, keyframes=True)
+    frames = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
+    floor = floor_cells(((f, f.pose) for f in frames if f.pose is not None), cfg.navigation)
+    return floor if len(floor) else None
+
+
+def _place_robot(
+    world: Any, initial: Any, start: list[float], cfg: Config, seed: int, floor: Any = None
+) -> Any:
     """The robot at the trial's start, moved to the nearest cell the initial map's grid finds
     free (the trial's start comes from the simulator's oracle grid, which also covers floor
     the map never saw; outside the map's grid the planner refuses to start). The same for every
@@ -251,7 +270,7 @@ def _place_robot(world: Any, initial: Any, start: list[float], cfg: Config, seed
     from dovsg.robot.protocol import RobotError
     from dovsg.sim.sim_robot import SimRobot
 
-    grid = build_grid([o.voxels for o in initial.objects], cfg.navigation)
+    grid = build_grid([o.voxels for o in initial.objects], cfg.navigation, floor_xy=floor)
     cells = np.argwhere(grid.traversable(START_CLEARANCE_M))
     xy = grid.centre_of(cells) if len(cells) else np.zeros((0, 2))
     order = np.argsort(np.linalg.norm(xy - np.asarray(start[:2]), axis=1))[:50]
@@ -279,14 +298,30 @@ def _judge_task(
     steps = []
     for i, sub in enumerate(ep["subtasks"]):
         kind = kinds.get(sub["action"], "nav")
-        if kind == "place":
-            ok = (
-                sub["ok"]
-                and not robot.is_holding()
-                and _rests_on(world, by_gt[targets[3]], by_gt[targets[2]])
-            )
-        else:
-            ok = sub["ok"] and judge.verdicts.get(i, False)
+        verdict = None
+        if sub["ok"]:
+            if kind == "place":
+                verdict = rests_on(robot, world, by_gt[targets[3]], by_gt[targets[2]])
+            else:  # judged by the monitor when it happened; never called: no verdict
+                verdict = judge.verdicts.get(i) or Verdict(
+                    False, f"not judged: no '{kind}' moment reported by the executor", {}
+                )
+        ok = bool(sub["ok"] and verdict is not None and verdict.ok)
+        attempts = [
+            {
+                "ok": a["ok"],
+                "reason": str(a.get("reason", ""))[:300],
+                "target": a.get("target_id"),
+            }
+            for a in sub["attempts"]
+        ]
+        if sub["ok"] and not ok and verdict is not None:
+            # the executor thought it succeeded; the truth says no: the judge's reason
+            attempts[-1]["reason"] = f"judge: {verdict.reason}"[:300]
+        if not ok and not attempts:
+            attempts.append({"ok": False, "reason": "no attempt made", "target": None})
+        if not ok and not attempts[-1]["reason"]:
+            attempts[-1]["reason"] = "failed without a reason from the executor"
         steps.append(
             {
                 "action": sub["action"],
@@ -294,30 +329,14 @@ def _judge_task(
                 "object2": sub.get("object2"),
                 "skill": kind,
                 "executor_ok": sub["ok"],
-                "ok": bool(ok),
-                "attempts": [
-                    {
-                        "ok": a["ok"],
-                        "reason": str(a.get("reason", ""))[:300],
-                        "target": a.get("target_id"),
-                    }
-                    for a in sub["attempts"]
-                ],
+                "ok": ok,
+                "verdict": None if verdict is None else verdict.to_dict(),
+                "attempts": attempts,
             }
         )
         if not ok:
             break
     return {"task": task, "steps": steps, "seconds": ep.get("seconds")}
-
-
-def _rests_on(world: Any, obj: Any, dest: Any) -> bool:
-    """Released object's centre over the destination's footprint, its bottom at most 3 cm
-    above the destination's top (issue 11's place criterion)."""
-    lo, hi = world.aabb(obj)
-    tlo, thi = world.aabb(dest)
-    c = (lo + hi) / 2
-    over = bool(np.all(c[:2] >= tlo[:2]) and np.all(c[:2] <= thi[:2]))
-    return over and bool(-0.01 <= lo[2] - thi[2] <= 0.03)
 
 
 def _read_json(path: Path) -> Any:

@@ -32,8 +32,9 @@ def _base_of(view: Any) -> Any:
 class LocalUpdater:
     """``(memory, observation) -> MemoryUpdate`` with ``skill_event`` (EventAware)."""
 
-    def __init__(self, state: MapState, robot: Any, cfg: Config) -> None:
+    def __init__(self, state: MapState, robot: Any, cfg: Config, floor_xy: Any = None) -> None:
         self.state, self.robot, self.cfg = state, robot, cfg
+        self.floor_xy = floor_xy  # the floor seen so far (each observation's is added)
         self.relocaliser = OracleRelocaliser(robot)
         self.held: dict[str, Any] = {}
         self.event: Any = None
@@ -89,7 +90,9 @@ class LocalUpdater:
         except UpdateRefused as exc:
             info.update({"applied": False, "refused": str(exc)[:300]})
             self.history.append(info)
-            return MemoryUpdate(Memory(list(s.objects), s.graph, s.version), None, info)
+            return MemoryUpdate(
+                Memory(list(s.objects), s.graph, s.version, self.floor_xy), None, info
+            )
         s.version += 1
         s.objects, s.graph = plan.update.objects, plan.graph
         self.held = dict(plan.still_held)
@@ -104,9 +107,12 @@ class LocalUpdater:
             }
         )
         self.history.append(info)
-        return MemoryUpdate(
-            Memory(list(s.objects), s.graph, s.version), _base_of(plan.posed[0]), info
-        )
+        base = _base_of(plan.posed[0])
+        from dovsg.navigation.evidence import merge_floor
+        from dovsg.robot.pipeline_updater import observation_floor
+
+        self.floor_xy = merge_floor(self.floor_xy, observation_floor(observation, base, self.cfg))
+        return MemoryUpdate(Memory(list(s.objects), s.graph, s.version, self.floor_xy), base, info)
 
 
 class PoseOnly:
