@@ -75,3 +75,22 @@ def test_links_are_instances_of_their_own():
         assert lut[drawer.uid, drawer.link + 1] == drawer.instance_id
         assert lut[counter.uid, 0] == counter.instance_id != drawer.instance_id
         assert len({i.instance_id for i in world.instances}) == len(world.instances)
+
+
+def test_narrow_width_is_the_spec_size_not_the_rotated_aabb():
+    spec = generate_room("kitchen", 0, SimConfig())
+    with SimWorld(spec) as world:
+        objects = [i for i in world.instances if i.category == "object"]
+        seen = set()
+        for inst in objects:
+            o = world.spec.object_by_key(inst.key)
+            lo, hi = world.aabb(inst)
+            width = world.narrow_width(inst)
+            if o.shape == "box":
+                assert width == pytest.approx(2 * min(o.size[0], o.size[1]))
+            elif o.shape in ("cylinder", "sphere", "capsule"):
+                assert width == pytest.approx(2 * o.size[0])
+            # the world AABB never reads narrower than the object (it may read wider)
+            assert width <= float(np.min(hi[:2] - lo[:2])) + 1e-6
+            seen.add(o.shape)
+        assert {"box", "cylinder"} <= seen

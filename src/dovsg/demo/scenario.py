@@ -72,8 +72,7 @@ def graspable(trial_dir: Path, trial: dict[str, Any], cfg: Config) -> list[bool]
     with SimWorld(load_world(trial_dir / "change" / "world.json")) as world:
         by_gt = {i.gt_id: i for i in world.instances}
         for task in trial["tasks"]:
-            lo, hi = world.aabb(by_gt[task["object"]])
-            out.append(float(np.min(hi[:2] - lo[:2])) < room)
+            out.append(world.narrow_width(by_gt[task["object"]]) < room)
     return out
 
 

@@ -388,6 +388,17 @@ class SimWorld:
         boxes = [p.getAABB(inst.uid, i, physicsClientId=c) for i in links]
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
 
+    def narrow_width(self, inst: Instance) -> float:
+        """The object's narrow horizontal side: what the gripper must span. From the spec
+        for primitives (a rotated box's world AABB overstates it), else the world AABB."""
+        spec = self.spec.object_by_key(inst.key)
+        if spec.shape == "box":
+            return float(2 * min(spec.size[0], spec.size[1]))
+        if spec.shape in ("cylinder", "capsule", "sphere"):
+            return float(2 * spec.size[0])
+        lo, hi = self.aabb(inst)
+        return float(np.min(hi[:2] - lo[:2]))
+
     def instance_lut(self) -> NDArray[np.int32]:
         """(bodies, links + 1) table: segmentation (uid, link) -> instance id (0: none)."""
         if self._lut is not None:
