@@ -546,7 +546,7 @@ class NavigationConfig:
         "of its cells under k (3 grew every edge by a cell and closed corridors)",
     )
     safety_margin_m: float = param(
-        0.03, "ours", "added to every robot radius: map error and odometry drift between fixes"
+        0.03, "ours", "added to the base's radius (whole band): map error and drift between fixes"
     )
     standoff_m: float = param(0.45, "ours")
     max_goal_distance_m: float = param(

@@ -10,6 +10,7 @@ from dovsg.config import Config
 from dovsg.graph import build_graph
 from dovsg.graph.layouts import box_voxels
 from dovsg.mapping.objects import MapObject
+from dovsg.planning.grounding import NotFound
 from dovsg.planning.plan import GO_TO, Subtask
 from dovsg.robot.base_motion import matrix_to_pose
 from dovsg.robot.dummy import DummyRobot, Rect
@@ -81,3 +82,22 @@ def test_an_arrival_re_plans_when_the_update_moved_the_target(tmp_path: Path) ->
     assert seen == ["arrived"]  # judged once, at the arrival that counts
     x, y, _ = matrix_to_pose(robot.base_pose())
     assert np.hypot(x - 1.17, y - 0.3) <= Config().navigation.fallback_goal_distance_m + 0.03
+
+
+def test_pick_up_acts_on_the_object_the_go_to_reached(tmp_path: Path) -> None:
+    objs = _objects()
+    # a second apple on the table's far side; the grounding prefers the first ("apple")
+    objs["a2"] = MapObject("a2", "apple", box_voxels((1.1, 0.3, 0.74), (1.16, 0.36, 0.8), 0.01))
+    mem = Memory(list(objs.values()), build_graph(objs))
+    robot = DummyRobot(start=(-1.2, -0.45, 0.0), obstacles=[Rect("table", 0.6, -0.4, 1.2, 0.4)])
+    ex = Executor(robot, mem, WordEncoder(), Config())
+    first = ex._ground("apple", frozenset())
+    assert not isinstance(first, NotFound)
+    other = "a2" if first.id != "a2" else "apple"
+    ex.visited["apple"] = other  # the Go to fell back to the other apple
+    got = ex._visited_or_ground("apple", frozenset())
+    assert not isinstance(got, NotFound) and got.id == other
+    # once it is gone from the memory (picked, or removed by an update) grounding decides
+    ex.memory = Memory([o for o in mem.objects if o.id != other], mem.graph)
+    again = ex._visited_or_ground("apple", frozenset())
+    assert not isinstance(again, NotFound) and again.id != other

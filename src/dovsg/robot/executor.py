@@ -141,6 +141,9 @@ class Executor:
         # where the base bumped into something: obstacles for every later plan (the map may
         # not hold them: a drawer opened after the scan, a leg under a table top)
         self.bumps_xy: list[tuple[float, float]] = []
+        # phrase -> the object the last counted Go to of that phrase reached: a Pick up or
+        # Place of the same phrase acts on it (when the Go to fell back to a second match)
+        self.visited: dict[str, str] = {}
 
     # ---- memory --------------------------------------------------------------------------
     def observe(self, event: SkillEvent) -> dict[str, Any] | None:
@@ -169,6 +172,16 @@ class Executor:
             self.cfg.graph,
             exclude,
         )
+
+    def _visited_or_ground(self, phrase: str, exclude: frozenset[str]) -> Grounded | NotFound:
+        """The object the last Go to of ``phrase`` reached, while the memory holds it; else
+        the grounding of ``phrase``."""
+        oid = self.visited.get(phrase.strip().lower())
+        obj = next((o for o in self.memory.objects if o.id == oid), None)
+        if obj is None or oid in exclude or not len(obj.voxels):
+            return self._ground(phrase, exclude)
+        pts = obj.voxels.centres()
+        return Grounded(phrase, obj.id, obj.label, 1.0, pts, pts.mean(axis=0))
 
     def _to_base(self, points: np.ndarray) -> np.ndarray:
         inv = np.linalg.inv(self.robot.base_pose())
@@ -559,7 +572,12 @@ class Executor:
         stops = 0  # Go to: re-plans after a stop, on top of the tries
         while len(entry.attempts) < tries + stops:
             back = sub.action == GO_TO and phrase.strip().lower() == BACK
-            target = self._back_target() if back else self._ground(phrase, frozenset(failed))
+            if back:
+                target: Grounded | NotFound = self._back_target()
+            elif sub.action == GO_TO:
+                target = self._ground(phrase, frozenset(failed))
+            else:
+                target = self._visited_or_ground(phrase, frozenset(failed))
             if isinstance(target, NotFound):
                 entry.attempts.append(Attempt(False, f"not found: {target.reason}"))
                 break
@@ -578,7 +596,9 @@ class Executor:
                         attempt.ok = False
                         attempt.reason = f"after the memory update: {problem}"
                         continue
-                    self._tell("arrived", now if isinstance(now, Grounded) else target)
+                    there = now if isinstance(now, Grounded) else target
+                    self.visited[phrase.strip().lower()] = there.id
+                    self._tell("arrived", there)
                 if attempt.ok:
                     break
                 if "no path" in attempt.reason:
