@@ -244,37 +244,46 @@ def choose_episode(
     counts: dict[str, int] = {}
     for o in mem.objects:
         counts[o.label] = counts.get(o.label, 0) + 1
-    named = _label_names(mem, counts, memory is None, cfg)
-    surfaces = [
-        i for i in world.instances if i.category == "furniture" and i.label in SURFACES and named(i)
-    ]
+    grounded = _label_names(mem, counts, memory is None, cfg)
     reach = nav.max_goal_distance_m - 0.05  # leave room for the follower's final error
-    for obj in _targets(world, rng, 50, 1.0):
-        pts = _memory_points(mem, world, obj)
-        if not named(obj) or pts is None or len(pts) < 3:
-            continue
-        try:
-            feasible_grasps(pts, opening, cfg.manipulation)
-        except GraspError:
-            continue
-        lo, hi = world.aabb(obj)
-        mask_o = reachable_starts(grid, free, turn_free, starts, pts, reach)
-        for tgt in rng.permutation(len(surfaces)):
-            t = surfaces[int(tgt)]
-            tlo, thi = world.aabb(t)
-            if lo[0] >= tlo[0] and hi[0] <= thi[0] and lo[1] >= tlo[1] and hi[1] <= thi[1]:
-                continue  # the object already stands on it
-            tpts = _memory_points(mem, world, t)
-            if tpts is None:
+
+    def unique(inst: Any) -> bool:
+        return counts.get(inst.label) == 1
+
+    # labels unique in the memory first; only when no pair of those works, repeated labels
+    # that ground to their instance (so the draws of rooms with a unique pair are unchanged)
+    for named in (unique, grounded):
+        surfaces = [
+            i
+            for i in world.instances
+            if i.category == "furniture" and i.label in SURFACES and named(i)
+        ]
+        for obj in _targets(world, rng, 50, 1.0):
+            pts = _memory_points(mem, world, obj)
+            if not named(obj) or pts is None or len(pts) < 3:
                 continue
-            both = np.argwhere(reachable_starts(grid, free, turn_free, mask_o, tpts, reach))
-            if len(both):
-                sxy = grid.centre_of(both[rng.integers(len(both))])
-                return (
-                    (float(sxy[0]), float(sxy[1]), float(rng.uniform(-np.pi, np.pi))),
-                    obj.key,
-                    t.key,
-                )
+            try:
+                feasible_grasps(pts, opening, cfg.manipulation)
+            except GraspError:
+                continue
+            lo, hi = world.aabb(obj)
+            mask_o = reachable_starts(grid, free, turn_free, starts, pts, reach)
+            for tgt in rng.permutation(len(surfaces)):
+                t = surfaces[int(tgt)]
+                tlo, thi = world.aabb(t)
+                if lo[0] >= tlo[0] and hi[0] <= thi[0] and lo[1] >= tlo[1] and hi[1] <= thi[1]:
+                    continue  # the object already stands on it
+                tpts = _memory_points(mem, world, t)
+                if tpts is None:
+                    continue
+                both = np.argwhere(reachable_starts(grid, free, turn_free, mask_o, tpts, reach))
+                if len(both):
+                    sxy = grid.centre_of(both[rng.integers(len(both))])
+                    return (
+                        (float(sxy[0]), float(sxy[1]), float(rng.uniform(-np.pi, np.pi))),
+                        obj.key,
+                        t.key,
+                    )
     return None
 
 
