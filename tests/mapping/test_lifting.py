@@ -222,7 +222,7 @@ def test_voxel_extent_and_coarse_cells_match_their_plain_forms() -> None:
         got = voxel_extent(vs)
         assert np.allclose(got[0], lo - 0.005) and np.allclose(got[1], hi + 0.005)
         for level in (1, 2):
-            cells, inverse = coarse_cells(vs.indices(), level)
+            cells, inverse = coarse_cells(vs.keys, level)
             keys, want = np.unique(pack(vs.indices() >> level), return_inverse=True)
             assert np.array_equal(cells, unpack(keys))
             assert np.array_equal(inverse, want.reshape(-1))

@@ -37,8 +37,6 @@ from dovsg.geometry.voxels import (
     OFFSET,
     VoxelError,
     VoxelSet,
-    pack,
-    unpack,
 )
 from dovsg.types import RGBDFrame
 
@@ -327,32 +325,44 @@ def _tree_cluster(ijk: NDArray[np.int64], cfg: MappingConfig) -> NDArray[np.bool
 
 
 def _coarse_cluster(
-    ijk: NDArray[np.int64], cfg: MappingConfig, level: int = 1
+    keys: NDArray[np.int64], cfg: MappingConfig, level: int = 1
 ) -> NDArray[np.bool_] | None:
     """DBSCAN on cells of 2^level voxels a side; a voxel is kept when its cell is."""
-    cells, inverse = coarse_cells(ijk, level)
+    cells, inverse = coarse_cells(keys, level)
     if cells.shape[0] < cfg.dbscan_min_samples:
         return None
     keep = _grid_cluster(cells, cfg, COARSE_MAX_RADIUS)
     return None if keep is None else keep[inverse]
 
 
-def coarse_cells(ijk: NDArray[np.int64], level: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """The distinct cells of 2^level voxels a side holding ``ijk`` (in raster order) and each
-    point's cell row. Counted on the dense cell box when it is small (no sort), else by
-    sorting the packed cell keys."""
-    c = ijk >> level
-    lo = c.min(axis=0)
-    dims = c.max(axis=0) - lo + 1
-    if float(np.prod(dims.astype(np.float64))) > max(1 << 16, 8 * c.shape[0]):
-        cells, inverse = np.unique(pack(c), return_inverse=True)
-        return unpack(cells), inverse.reshape(-1)
-    strides = np.array([dims[1] * dims[2], dims[2], 1], dtype=np.int64)
-    flat = (c - lo) @ strides
+def coarse_cells(
+    keys: NDArray[np.int64], level: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The distinct cells of 2^level voxels a side holding the voxels of sorted ``keys``
+    (cell indices, in raster order) and each voxel's cell row.
+
+    Works on the key fields: OFFSET is a multiple of 2^level, so a field shifted right is
+    the cell index plus a constant. Cells are counted on their dense box when it is small
+    (no sort), else by sorting the cell keys.
+    """
+    field = (1 << BITS) - 1
+    shift = OFFSET >> level
+    ci = keys >> (2 * BITS + level)  # non-decreasing: keys sort by i first
+    cj = ((keys >> BITS) & field) >> level
+    ck = (keys & field) >> level
+    lo = np.array([ci[0], cj.min(), ck.min()], dtype=np.int64)
+    dims = np.array([ci[-1], cj.max(), ck.max()], dtype=np.int64) - lo + 1
+    if float(np.prod(dims.astype(np.float64))) > max(1 << 16, 8 * keys.shape[0]):
+        cell_keys, inverse = np.unique((ci << (2 * BITS)) | (cj << BITS) | ck, return_inverse=True)
+        cells = np.stack(
+            [cell_keys >> (2 * BITS), (cell_keys >> BITS) & field, cell_keys & field], axis=1
+        )
+        return cells - shift, inverse.reshape(-1)
+    flat = ((ci - lo[0]) * dims[1] + (cj - lo[1])) * dims[2] + (ck - lo[2])
     occupied = np.bincount(flat, minlength=int(np.prod(dims))) > 0
     rank = np.cumsum(occupied) - 1
     where = np.flatnonzero(occupied)
-    cells = np.stack(np.unravel_index(where, tuple(dims.tolist())), axis=1) + lo
+    cells = np.stack(np.unravel_index(where, tuple(dims.tolist())), axis=1) + (lo - shift)
     return cells.astype(np.int64), rank[flat]
 
 
@@ -382,20 +392,20 @@ def denoise_voxels(voxels: VoxelSet, cfg: MappingConfig) -> VoxelSet:
     n = len(voxels)
     if n < cfg.dbscan_min_samples:
         return VoxelSet.empty(voxels.size)
-    ijk = voxels.indices()
     coarse_above = cfg.dbscan_coarse_above
     keep = None
     level = coarse_level(n, coarse_above)
     if level:
-        keep = _coarse_cluster(ijk, cfg, level)
+        keep = _coarse_cluster(voxels.keys, cfg, level)
     if keep is None:
+        ijk = voxels.indices()
         # a box mostly empty (bleed onto a far wall) is cheaper on 2 cm cells
         sparse_ok = np.inf if coarse_above <= 0 else SPARSE_CELLS_PER_POINT
         keep = _grid_cluster(ijk, cfg, GRID_MAX_RADIUS, sparse_ok)
-    if keep is None and coarse_above > 0 and n <= coarse_above:  # sparse, or eps > 4 voxels
-        keep = _coarse_cluster(ijk, cfg)
-    if keep is None:
-        keep = _tree_cluster(ijk, cfg)
+        if keep is None and coarse_above > 0 and n <= coarse_above:  # sparse, or eps > 4
+            keep = _coarse_cluster(voxels.keys, cfg)
+        if keep is None:
+            keep = _tree_cluster(ijk, cfg)
     return voxels.select(keep)
 
 
@@ -444,10 +454,11 @@ def mask_voxels(
     cost drops with the square of the stride. Only the mask's pixels are touched (one pass
     over the image to find them), not the whole depth image per detection.
 
-    ``one_per_view`` (the mapper's lifting, ours): every voxel counts one observation and its
-    colour comes from the pixels left after :func:`first_pixels` drops the pixels whose left
-    or upper neighbour fell in the same voxel. The voxel set is unchanged, but a close view
-    of furniture (~6 pixels per voxel) sorts ~4x fewer keys.
+    ``one_per_view`` (the mapper's lifting, ours): every voxel counts one observation and
+    takes the colour of one of its pixels, after :func:`first_pixels` drops the pixels whose
+    earlier neighbours fell in the same voxel. The voxel set is unchanged, but a close view
+    of furniture (~5 pixels per voxel) sorts ~4x fewer keys. (Views still average colours:
+    fusion weights them by counts.)
     """
     if frame.pose is None:
         raise ValueError(f"frame {frame.frame_id} has no pose; lifting needs camera-to-world")
@@ -479,17 +490,15 @@ def mask_voxels(
     keys = pixel_keys(u, v, z, frame, voxel_size)
     first = first_pixels(keys, flat, intr.width, intr.height, stride)
     keys, flat = keys[first], flat[first]
-    order = np.argsort(keys, kind="stable")
+    order = np.argsort(keys)
     k = keys[order]
     starts = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
-    rgb = frame.rgb.reshape(-1, 3)
-    sums = np.add.reduceat(rgb[flat[order]].astype(np.float32), starts, axis=0)
-    colours = sums / np.diff(np.append(starts, k.shape[0]))[:, None].astype(np.float32)
-    if rgb.dtype == np.uint8:
+    colours = frame.rgb.reshape(-1, 3)[flat[order[starts]]].astype(np.float32)
+    if frame.rgb.dtype == np.uint8:
         colours /= np.float32(255.0)
     return VoxelSet(
         _frozen(k[starts]),
-        _frozen(colours.astype(np.float32, copy=False)),
+        _frozen(colours),
         _frozen(np.ones(starts.shape[0], dtype=np.int64)),
         voxel_size,
     )
@@ -540,17 +549,21 @@ def first_pixels(
     keys: NDArray[np.int64], flat: NDArray[np.int64], width: int, height: int, stride: int = 1
 ) -> NDArray[np.bool_]:
     """Pixels (at flat image index ``flat``, on a ``stride`` grid) whose voxel ``keys`` differ
-    from those of their left and upper neighbours on that grid.
+    from those of their left, upper-left, upper and upper-right neighbours on that grid.
 
-    Every voxel keeps at least one pixel: its first in raster order has no pixel of the same
-    voxel to its left or above (a left neighbour across the row start lies in the row
-    above). Far fewer keys remain to sort where pixels are finer than voxels.
+    Every voxel keeps at least one pixel: its first in raster order, since each of those
+    neighbours comes earlier in raster order (across a row end too). Far fewer keys remain
+    to sort where pixels are finer than voxels.
     """
-    pad = stride * width + stride
-    image = np.full(height * width + pad, -1, dtype=np.int64)
+    row = stride * width
+    pad = row + stride
+    image = np.full(height * width + 2 * pad, -1, dtype=np.int64)
     at = flat + pad
     image[at] = keys
-    return (image[at - stride] != keys) & (image[at - stride * width] != keys)
+    keep = image[at - stride] != keys
+    for back in (row, row + stride, row - stride):
+        keep &= image[at - back] != keys
+    return keep
 
 
 def _frozen(a: NDArray[Any]) -> NDArray[Any]:
