@@ -732,6 +732,12 @@ class RobotConfig:
     ik_rotation_tol_deg: float = param(3.0, "ours", "reached TCP orientation within this")
     gripper_close_steps: int = param(24, "ours", "finger increments while closing (contact test)")
     grasp_contact_m: float = param(0.004, "ours", "a finger this close to an object touches it")
+    grasp_push_max_m: float = param(
+        0.015,
+        "ours",
+        "closing, a finger pressing on an object before the other reaches it slides it along "
+        "the finger travel (as a parallel gripper centres it), up to this far",
+    )
     held_contact_m: float = param(
         0.005, "ours", "a held object may press this deep into a surface (resting on it)"
     )

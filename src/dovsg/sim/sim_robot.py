@@ -602,6 +602,7 @@ class SimRobot:
         self._refresh_instances()
         objects = {u for u, inst in self._by_uid.items() if inst.category == "object"}
         steps = np.linspace(self._fingers, s.finger_closed, self.cfg.robot.gripper_close_steps + 1)
+        pushed: dict[int, float] = {}  # how far each object was slid by a finger
         for value in steps[1:]:
             self._set_fingers(value)
             boxes = [p.getAABB(self.arm_uid, link, physicsClientId=c) for link in self._finger_l]
@@ -616,7 +617,45 @@ class SimRobot:
                 if self._between_fingers(uid):
                     self._attach(uid)
                     return True
+                pushed[uid] = pushed.get(uid, 0.0) + self._push_centre(uid, pushed.get(uid, 0.0))
         return False
+
+    def _push_centre(self, uid: int, so_far: float) -> float:
+        """One finger presses on the side of ``uid`` before the other reaches it: slide the
+        object along the finger travel out of that finger, as a closing parallel gripper
+        centres what it grasps (the fingers are kinematic here and would pass into it).
+        At most ``robot.grasp_push_max_m`` in all; returns how far it moved."""
+        p, c, rc = self.world.p, self.world.client, self.cfg.robot
+        tcp = self._gripper_world() @ self._desc.tcp_to_gripper
+        travel = tcp[:3, 1]
+        to_tcp = np.linalg.inv(tcp)
+        pos, orn = p.getBasePositionAndOrientation(uid, physicsClientId=c)
+        if abs(float((to_tcp @ np.append(pos, 1.0))[1])) > self._desc.gripper_width_m / 2:
+            return 0.0  # not between the fingers
+        depth: list[float] = []
+        sides: list[float] = []
+        for link in self._finger_l:
+            pts = p.getClosestPoints(
+                self.arm_uid, uid, rc.grasp_contact_m, linkIndexA=link, physicsClientId=c
+            )
+            st = p.getLinkState(self.arm_uid, link, physicsClientId=c)
+            sides.append(float(np.sign((to_tcp @ np.append(st[4], 1.0))[1])))
+            # pressing from the side: the contact normal along the finger travel
+            side_on = [q for q in pts or [] if abs(float(np.dot(q[7], travel))) > 0.7]
+            depth.append(min((float(q[8]) for q in side_on), default=np.inf))
+        touching = [i for i, d in enumerate(depth) if d <= rc.grasp_contact_m]
+        if len(touching) != 1:
+            return 0.0
+        i = touching[0]
+        move = min(max(0.0, -depth[i]) + 0.001, rc.grasp_push_max_m - so_far)
+        if move <= 0.0:
+            return 0.0
+        shift = -sides[i] * travel * move
+        shift[2] = 0.0  # slides on its support
+        p.resetBasePositionAndOrientation(
+            uid, (np.asarray(pos) + shift).tolist(), orn, physicsClientId=c
+        )
+        return move
 
     def _attach(self, uid: int) -> None:
         p, c = self.world.p, self.world.client
