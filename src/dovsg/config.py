@@ -476,6 +476,42 @@ class ChangeConfig:
         "object seen from another side (a fridge), folded into it, never 'moved'",
     )
     resight_box_margin_m: float = param(0.05, "ours", "margin of that box")
+    reid_colour_min: float = param(
+        0.6,
+        "ours: bench changes",
+        "voxel-colour histogram intersection (4 bins per channel) that lets a same-label pair "
+        "with a weaker visual cosine re-identify (crop features mix in the new background)",
+    )
+    reid_colour_visual_floor: float = param(
+        0.65, "ours", "... but never below this visual cosine (a jar moved: 0.77, a cup: 0.73)"
+    )
+    in_place_fold_share: float = param(
+        0.5,
+        "ours: bench changes",
+        "a new object this much within reach of a small stored object's voxels is that object "
+        "whatever its label (a tangerine re-detected where the map holds it as 'orange')",
+    )
+    moved_min_added_only_m: float = param(
+        0.05,
+        "ours: bench changes",
+        "moved_min_m when the only evidence is added voxels (a kept salt shaker seen from its "
+        "other side shifted 4 cm); the simulator's minor moves are 5-20 cm",
+    )
+    in_place_tolerance_m: float = param(
+        0.03, "ours", "a stored voxel is measured in place when a view's depth there is this close"
+    )
+    reid_unseen_max_in_place: float = param(
+        0.3,
+        "ours: bench changes",
+        "an unobserved object whose voxels the views measure in place this much is still there: "
+        "never re-identified elsewhere (a drawer front 'moved' 0.6 m onto its neighbour)",
+    )
+    partial_move_reach_m: float = param(
+        0.5,
+        "ours: bench changes",
+        "a new object this close to the box of a same-kind object that lost part of its voxels "
+        "is its moved part (an opened drawer's front was reported appeared beside it)",
+    )
     reloc_min_icp_fitness: float = param(
         0.12,
         "ours: bench changes",

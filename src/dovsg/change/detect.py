@@ -35,8 +35,30 @@ def _cos(a: NDArray[np.float32] | None, b: NDArray[np.float32] | None) -> float 
     return float(np.dot(a, b) / (na * nb))
 
 
+def colour_histogram(obj: MapObject, bins: int) -> NDArray[np.float64]:
+    """Normalised RGB histogram of an object's voxel colours (``bins`` per channel)."""
+    if not len(obj.voxels):
+        return np.zeros(bins**3)
+    q = np.clip((np.asarray(obj.voxels.colours) * bins).astype(np.int64), 0, bins - 1)
+    h = np.bincount((q[:, 0] * bins + q[:, 1]) * bins + q[:, 2], minlength=bins**3)
+    return h / h.sum()
+
+
+def colour_similarity(a: MapObject, b: MapObject, bins: int = 4) -> float:
+    """Histogram intersection of the two objects' voxel colours, in [0, 1].
+
+    The crop features of a small object moved far mix in its new background (a cup moved 2.5 m
+    scored 0.73); its own surface colours do not depend on what is behind it."""
+    return float(np.minimum(colour_histogram(a, bins), colour_histogram(b, bins)).sum())
+
+
 def same_kind(old: MapObject, new: MapObject, cfg: ChangeConfig) -> float | None:
-    """Re-identification score (visual cosine) or None when the two cannot be one object."""
+    """Re-identification score (visual cosine) or None when the two cannot be one object.
+
+    Ours: with the same label, a cosine below ``reid_visual_min`` but at least
+    ``reid_colour_visual_floor`` still matches when the voxel colours agree
+    (``reid_colour_min``, histogram intersection); the score is then that floor-level cosine,
+    so feature-matched pairs still rank first."""
     if old.is_part != new.is_part:
         return None
     if old.label != new.label:
@@ -46,7 +68,15 @@ def same_kind(old: MapObject, new: MapObject, cfg: ChangeConfig) -> float | None
     v = _cos(old.visual_feature, new.visual_feature)
     if v is None:
         return 0.0 if old.label == new.label else None
-    return v if v >= cfg.reid_visual_min else None
+    if v >= cfg.reid_visual_min:
+        return v
+    if (
+        old.label == new.label
+        and v >= cfg.reid_colour_visual_floor
+        and colour_similarity(old, new) >= cfg.reid_colour_min
+    ):
+        return v
+    return None
 
 
 def reidentify(
@@ -143,7 +173,11 @@ def detect_changes(
                 or removed >= cfg.moved_removed_fraction * len(a.voxels)
                 or added >= cfg.moved_added_fraction * len(b.voxels)
             )
-            if shift > cfg.moved_min_m and strong:
+            # added voxels alone (nothing seen through, no re-identification) also come from
+            # seeing a kept object's other side: a salt shaker "moved" 4 cm that way (ours)
+            weak = oid not in reidentified and removed < cfg.moved_removed_fraction * len(a.voxels)
+            least = cfg.moved_min_added_only_m if weak else cfg.moved_min_m
+            if shift > least and strong:
                 out.append(
                     Change(
                         oid,

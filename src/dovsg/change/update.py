@@ -32,6 +32,7 @@ from dovsg.change.detect import (
     rename,
     same_kind,
 )
+from dovsg.change.detect import _cos as feature_cosine
 from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
@@ -40,7 +41,7 @@ from dovsg.change.removal import (
     seen_empty_before,
 )
 from dovsg.change.report import change_report
-from dovsg.config import Config
+from dovsg.config import ChangeConfig, Config
 from dovsg.errors import DatasetError, DovsgError
 from dovsg.geometry.voxels import sorted_lookup
 from dovsg.graph import changed_object_ids, update_graph
@@ -134,9 +135,23 @@ def update_objects(
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
     renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
     created = [c for c in created if c in renames or not absorb_resighted(new_map, c, before, cfg)]
+    # how much of each new object's place the stored views saw empty: an object there now
+    # appeared; one whose place no stored view saw was only found (no evidence of a change)
+    th = RemovalThresholds.of(cfg)
+    pending = [c for c in created if c not in renames]
+    share_empty = seen_empty_shares(new_map, pending, keyframes, th) if keyframes else {}
+    appeared = [
+        c for c in pending if share_empty.get(c, 1.0) >= cfg.change.appeared_seen_empty_fraction
+    ]
+    # an object that lost part of its voxels with a new one of its kind beside it moved in
+    # part (an opened drawer's front): the new piece joins it (ours)
+    for cid in join_partly_moved(new_map, objects, appeared, removal, cfg):
+        created.remove(cid)
+        appeared.remove(cid)
     # a large move leaves the old place out of the new views, so the old copy is neither seen
-    # through nor re-observed: an unobserved object of the same kind may have moved here too
-    # (ours; stricter features, unless no other object in the map has its label)
+    # through nor re-observed: an unobserved object of the same kind may have moved to a place
+    # the stored views saw empty (ours; stricter features, unless no other object in the map
+    # has its label). An object whose surface the views measure in place has not moved.
     unseen = [
         o
         for o in objects
@@ -145,12 +160,15 @@ def update_objects(
         and not o.is_part
         and _extent(o) <= cfg.change.reid_unseen_max_extent_m
     ]
+    if unseen:
+        in_place = observed_in_place_shares(unseen, views, cfg.change.in_place_tolerance_m)
+        unseen = [o for o in unseen if in_place[o.id] < cfg.change.reid_unseen_max_in_place]
     label_count = Counter(o.label for o in objects)
     for group, cosine in (
         (unseen, cfg.change.reid_unseen_visual_min),
         ([o for o in unseen if label_count[o.label] == 1], cfg.change.reid_unique_visual_min),
     ):
-        rest = [new_map[c] for c in created if c not in renames]
+        rest = [new_map[c] for c in appeared if c not in renames and c in new_map]
         free = [o for o in group if o.id in new_map]
         strict = replace(cfg.change, reid_visual_min=cosine)
         for new_id, old_id in reidentify(free, rest, strict).items():
@@ -162,21 +180,10 @@ def update_objects(
         if h.id not in old_with_held:
             old_with_held.add(h)
     found_only = set()
-    fresh = [c for c in created if c not in renames]
-    if keyframes and fresh:  # one backwards pass over the stored views for all new objects
-        th = RemovalThresholds.of(cfg)
-        vox = [new_map[c].voxels for c in fresh]
-        seen = seen_empty_before(
-            np.concatenate([v.centres() for v in vox]),
-            np.concatenate([v.colours for v in vox]),
-            keyframes,
-            th,
-        )
-        starts = np.cumsum([0] + [len(v) for v in vox])
-        for k, cid in enumerate(fresh):
-            share = float(seen[starts[k] : starts[k + 1]].mean())
-            new_map[cid].meta["seen_empty_before"] = round(share, 3)
-            if share < cfg.change.appeared_seen_empty_fraction:
+    for cid in (c for c in created if c not in renames):
+        if cid in share_empty:
+            new_map[cid].meta["seen_empty_before"] = round(share_empty[cid], 3)
+            if share_empty[cid] < cfg.change.appeared_seen_empty_fraction:
                 found_only.add(cid)
     changes = detect_changes(
         old_with_held,
@@ -202,6 +209,101 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def seen_empty_shares(
+    objects: ObjectMap, ids: Sequence[str], keyframes: Sequence[RGBDFrame], th: RemovalThresholds
+) -> dict[str, float]:
+    """Share of each object's voxels that some stored view saw through (one backwards pass
+    over the keyframes for all of them)."""
+    ids = [c for c in ids if c in objects and len(objects[c].voxels)]
+    if not ids:
+        return {}
+    vox = [objects[c].voxels for c in ids]
+    seen = seen_empty_before(
+        np.concatenate([v.centres() for v in vox]),
+        np.concatenate([v.colours for v in vox]),
+        keyframes,
+        th,
+    )
+    starts = np.cumsum([0] + [len(v) for v in vox])
+    return {c: float(seen[starts[k] : starts[k + 1]].mean()) for k, c in enumerate(ids)}
+
+
+def observed_in_place_shares(
+    objects: Sequence[MapObject], views: Sequence[RGBDFrame], tolerance_m: float
+) -> dict[str, float]:
+    """Share of each object's voxels whose surface some view measures where it is (inside
+    the image, valid depth within ``tolerance_m`` of the voxel's): such an object is still
+    there, whether or not a detection associated with it."""
+    from dovsg.geometry.camera import project
+
+    if not objects:
+        return {}
+    centres = np.concatenate([o.voxels.centres() for o in objects])
+    hit = np.zeros(len(centres), dtype=bool)
+    for v in views:
+        if v.pose is None:
+            continue
+        uv, z, inside = project(centres, v.intrinsics, v.pose)
+        idx = np.flatnonzero(inside)
+        u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, v.intrinsics.width - 1)
+        w = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, v.intrinsics.height - 1)
+        d = np.asarray(v.depth, dtype=np.float64)[w, u]
+        ok = (d > 0) & (np.abs(d - z[idx]) <= tolerance_m) & ~v.excluded_mask[w, u]
+        hit[idx[ok]] = True
+    starts = np.cumsum([0] + [len(o.voxels) for o in objects])
+    return {
+        o.id: float(hit[starts[k] : starts[k + 1]].mean()) if len(o.voxels) else 0.0
+        for k, o in enumerate(objects)
+    }
+
+
+def join_partly_moved(
+    new_map: ObjectMap,
+    old: ObjectMap,
+    candidates: Sequence[str],
+    removal: RemovalOutcome,
+    cfg: Config,
+) -> list[str]:
+    """New objects folded into a surviving object of their kind that lost part of its voxels
+    (ours); returns the folded ids.
+
+    A drawer pulled open leaves its old front seen through, but less than the half that
+    deletes the object (its body and sides stay); the front detected 0.3 m out fails
+    association and would be reported ``appeared`` beside a drawer ``moved`` by its loss.
+    It is that drawer: a candidate within ``change.partial_move_reach_m`` of the box of a
+    stored object that lost at least ``change.moved_removed_fraction`` of its voxels, with
+    the same kind (label and visual features), joins it.
+    """
+    c = cfg.change
+    partly = [
+        new_map[o.id]
+        for o in old
+        if o.id in new_map
+        and o.id not in removal.deleted
+        and removal.voxels_removed.get(o.id, 0) >= c.moved_removed_fraction * max(len(o.voxels), 1)
+    ]
+    folded = []
+    for cid in candidates:
+        new = new_map[cid]
+        if not len(new.voxels):
+            continue
+        centre = new.centroid()
+        best, best_score = None, -np.inf
+        for o in partly:
+            lo, hi = o.voxels.bounds()
+            if np.any(centre < lo - c.partial_move_reach_m) or np.any(
+                centre > hi + c.partial_move_reach_m
+            ):
+                continue
+            score = same_kind(o, new, c)
+            if score is not None and o.label == new.label and score > best_score:
+                best, best_score = o, score
+        if best is not None:
+            absorb(best, new_map.remove(cid))
+            folded.append(cid)
+    return folded
 
 
 def restore_merged(new_map: ObjectMap, old_ids: set[str], survivors: ObjectMap) -> list[str]:
@@ -267,26 +369,44 @@ def split_local(
     return local, far
 
 
+def same_label_kind(a: MapObject, b: MapObject, cfg: ChangeConfig) -> bool:
+    """The same label, or labels whose text features agree (``reid_text_min``: a tangerine
+    the scan labelled orange)."""
+    if a.label == b.label:
+        return True
+    t = feature_cosine(a.text_feature, b.text_feature)
+    return t is not None and t >= cfg.reid_text_min
+
+
 def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
     """Fold a new object into an existing one of the same label it overlaps (ours).
 
     The robot's views come from other heights and angles than the scan's, so a re-observed
     object sometimes fails association and starts a duplicate; one that lies on (within
     ``change.duplicate_radius_vox`` of) an existing same-label object's voxels is that object.
+    Labels of one kind count as the same (:func:`same_label_kind`); any label does when the
+    new object lies mostly (``change.in_place_fold_share``) on a small stored object that is
+    still there: two objects cannot fill one place, it is the same one under another label (a
+    tangerine the scan labelled orange; the two names' text cosine is 0.4).
     """
     new = objects[oid]
     lo, hi = new.voxels.bounds()
-    pad = cfg.change.duplicate_radius_vox * new.voxels.size
-    best, best_share = None, cfg.change.duplicate_overlap
+    c = cfg.change
+    pad = c.duplicate_radius_vox * new.voxels.size
+    best, best_share = None, c.duplicate_overlap
     for other in objects:
-        if other.id not in existing or other.label != new.label or not len(other.voxels):
+        if other.id not in existing or not len(other.voxels):
+            continue
+        kind = same_label_kind(other, new, c)
+        small = other.is_part == new.is_part and _extent(other) <= c.reid_unseen_max_extent_m
+        if not kind and not small:
             continue
         olo, ohi = other.voxels.bounds()
         if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
             continue
-        share = float(
-            new.voxels.has_neighbour(other.voxels, cfg.change.duplicate_radius_vox).mean()
-        )
+        share = float(new.voxels.has_neighbour(other.voxels, c.duplicate_radius_vox).mean())
+        if not kind and share < c.in_place_fold_share:
+            continue
         if share >= best_share:
             best, best_share = other, share
     if best is None:
