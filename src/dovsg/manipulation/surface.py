@@ -13,8 +13,9 @@ edge (or on another object) leaves the object hanging over it. Here:
    target point); a centre is valid where the held object's footprint (plus
    ``place_edge_margin_m``) lies wholly on occupied, flat cells (height spread <=
    ``place_flat_tol_m``) not taken by other objects. Valid centres are ranked: those within
-   ``place_max_radius_m`` of the base first, the most central (nearest the paper's median)
-   first; beyond that radius the nearest to the base first. A few well-spread ones are
+   ``place_max_radius_m`` of the base first, the most central (nearest the paper's drop
+   point: the target's median, or the median of its reachable part) first; beyond that
+   radius the nearest to the base first. A few well-spread ones are
    returned so that the executor can try the next when the arm cannot reach one.
 3. **Heights**: the pre-place pose is the paper's drop height (0.1 m above the highest target
    point in the strip between the robot and the drop point), raised if needed so that the
@@ -164,7 +165,9 @@ def place_candidates(
     else:
         body = np.array([[0.0, 0.0, 0.0]])
     out: list[PlaceCandidate] = []
-    median = np.median(pts[:, :2], axis=0)
+    # "central": near the paper's drop point (the target's median, or the median of its part
+    # within place_max_radius_m when the median is out of reach)
+    median = paper[:2]
     radius = 0.03
     if held is not None and len(held.points_tcp):
         # the footprint's radius about the object's centre does not depend on the yaw
