@@ -125,8 +125,15 @@ def adaptive_eps(
     return float(np.percentile(dist[:, k], percentile))
 
 
-def _largest_from_pairs(n: int, pairs: NDArray[np.int64], min_samples: int) -> NDArray[np.bool_]:
-    """DBSCAN's largest cluster given all unordered neighbour pairs within eps."""
+def _largest_from_pairs(
+    n: int, pairs: NDArray[np.int64], min_samples: int, near: int | None = None
+) -> NDArray[np.bool_]:
+    """DBSCAN's largest cluster given all unordered neighbour pairs within eps.
+
+    With ``near``, the first ``near`` pairs already connect every core point to its
+    neighbours in the 26-neighbourhood: the components come from those, and the other pairs
+    only join components (one gather each, no graph of their own).
+    """
     keep = np.zeros(n, dtype=bool)
     a, b = pairs[:, 0], pairs[:, 1]
     degree = np.bincount(pairs.reshape(-1), minlength=n) + 1
@@ -135,9 +142,21 @@ def _largest_from_pairs(n: int, pairs: NDArray[np.int64], min_samples: int) -> N
         return keep
     core_a, core_b = core[a], core[b]
     both = core_a & core_b
-    ones = np.ones(int(both.sum()), np.int8)
-    graph = coo_matrix((ones, (a[both], b[both])), shape=(n, n))
+    split = pairs.shape[0] if near is None else near
+    first = np.flatnonzero(both[:split])
+    graph = coo_matrix((np.ones(first.shape[0], np.int8), (a[first], b[first])), shape=(n, n))
     _, comp = connected_components(graph, directed=False)
+    if split < pairs.shape[0]:
+        rest = np.flatnonzero(both[split:]) + split
+        ca, cb = comp[a[rest]], comp[b[rest]]
+        joins = ca != cb
+        if joins.any():
+            m = int(comp.max()) + 1
+            links = coo_matrix(
+                (np.ones(int(joins.sum()), np.int8), (ca[joins], cb[joins])), shape=(m, m)
+            )
+            _, merged = connected_components(links, directed=False)
+            comp = merged[comp]
     label = np.where(core, comp, -1)
     if not core.all():
         # border points: take the cluster of any core neighbour
@@ -178,6 +197,7 @@ def _stencil(radius: float) -> NDArray[np.int64]:
     o = o[(o * o).sum(axis=1) <= radius * radius]
     first = np.where(o[:, 0] != 0, o[:, 0], np.where(o[:, 1] != 0, o[:, 1], o[:, 2]))
     out = o[first > 0]
+    out = out[np.argsort((out * out).sum(axis=1), kind="stable")]  # nearest first
     out.flags.writeable = False
     return out
 
@@ -244,25 +264,36 @@ class _Grid:
 
     def pairs(self, radius: float) -> NDArray[np.int64]:
         """All unordered pairs within ``radius`` cells (``radius`` <= the padding)."""
-        deltas = stencil(radius) @ self.strides
+        return self.split_pairs(radius)[0]
+
+    def split_pairs(self, radius: float) -> tuple[NDArray[np.int64], int]:
+        """:meth:`pairs`, the 26-neighbour ones (offsets of length <= sqrt 3) first, and how
+        many of those there are."""
+        offsets = stencil(radius)
+        deltas = offsets @ self.strides
+        near = int(np.count_nonzero((offsets * offsets).sum(axis=1) <= 3))
         n = self.flat.shape[0]
         rows, cols = [], []
         # few points and many offsets (a wide radius): gather a chunk of offsets at once
         step = max(1, PAIR_CHUNK_CELLS // max(1, n))
-        for c in range(0, deltas.shape[0], step):
-            if step == 1:
-                other = self.table[self.flat + deltas[c]]
-                hit = np.flatnonzero(other >= 0)
-                rows.append(hit)
-            else:
-                chunk = deltas[c : c + step]
-                other = self.table[(self.flat[:, None] + chunk[None, :]).reshape(-1)]
-                hit = np.flatnonzero(other >= 0)
-                rows.append(hit // chunk.shape[0])
-            cols.append(other[hit].astype(np.int64))
+        n_near = 0
+        for part in (deltas[:near], deltas[near:]):
+            for c in range(0, part.shape[0], step):
+                if step == 1:
+                    other = self.table[self.flat + part[c]]
+                    hit = np.flatnonzero(other >= 0)
+                    rows.append(hit)
+                else:
+                    chunk = part[c : c + step]
+                    other = self.table[(self.flat[:, None] + chunk[None, :]).reshape(-1)]
+                    hit = np.flatnonzero(other >= 0)
+                    rows.append(hit // chunk.shape[0])
+                cols.append(other[hit].astype(np.int64))
+            if not n_near:
+                n_near = sum(r.shape[0] for r in rows)
         if not rows:
-            return np.zeros((0, 2), dtype=np.int64)
-        return np.stack([np.concatenate(rows), np.concatenate(cols)], axis=1)
+            return np.zeros((0, 2), dtype=np.int64), 0
+        return np.stack([np.concatenate(rows), np.concatenate(cols)], axis=1), n_near
 
 
 def grid_pairs(ijk: NDArray[np.int64], radius: float) -> NDArray[np.int64] | None:
@@ -314,7 +345,8 @@ def _grid_cluster(
         return np.zeros(n, dtype=bool)
     # on a regular grid the k-th neighbour distance can equal eps exactly; a hair more keeps
     # the "<= eps" test from depending on rounding
-    return _largest_from_pairs(n, grid.pairs(eps * (1 + 1e-6)), cfg.dbscan_min_samples)
+    pairs, near = grid.split_pairs(eps * (1 + 1e-6))
+    return _largest_from_pairs(n, pairs, cfg.dbscan_min_samples, near)
 
 
 def _tree_cluster(ijk: NDArray[np.int64], cfg: MappingConfig) -> NDArray[np.bool_]:
