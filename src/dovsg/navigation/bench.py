@@ -125,15 +125,21 @@ def height_profile(robot: Any, cfg: Config, margin_m: float = 0.02) -> list[Band
 
     p, c = robot.world.p, robot.world.client
     nav = cfg.navigation
-    x, y, yaw = matrix_to_pose(robot.true_base_pose())
-    rot = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+    x, y, _ = matrix_to_pose(robot.true_base_pose())
     desc = robot.description
     parts = [(0.0, float(desc.base_height_m), float(desc.base_radius_m))]
-    for link in robot._arm_links:
-        lo, hi = p.getAABB(robot.arm_uid, link, physicsClientId=c)
-        corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
-        local = (corners - [x, y]) @ rot.T
-        parts.append((float(lo[2]), float(hi[2]), float(np.linalg.norm(local, axis=1).max())))
+    # measured with the base at yaw 0: the links' world boxes are then square to the base, the
+    # tightest box bound (at 45 degrees a forward link's box corner reaches ~1.4x as far; the
+    # profiles of the first long-term runs carried that, up to 0.43 m instead of 0.31 m)
+    robot._apply_pose((x, y, 0.0))
+    try:
+        for link in robot._arm_links:
+            lo, hi = p.getAABB(robot.arm_uid, link, physicsClientId=c)
+            corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
+            reach = float(np.linalg.norm(corners - [x, y], axis=1).max())
+            parts.append((float(lo[2]), float(hi[2]), reach))
+    finally:
+        robot._apply_pose()  # back where it stands
     cuts = sorted({nav.band_min_m, nav.band_max_m, *(z for a, b, _ in parts for z in (a, b))})
     cuts = [z for z in cuts if nav.band_min_m <= z <= nav.band_max_m]
     bands: list[BandRadius] = []

@@ -369,9 +369,17 @@ def _try_trial(
             and (reach is None or _surface(world, i))
             and (known is None or known(i.gt_id))
         ]
+        if not objects or not furniture:  # counted, so that a dry level says why
+            REJECTIONS[
+                "no other graspable mapped object on furniture"
+                if not objects
+                else "no mapped destination surface"
+            ] += 1
+            return None
         rng = ctx.rng
         x_parent = parents[x.gt_id][0]
         renders = 0
+        tried = False
 
         def wanted(who: list[Instance]) -> bool:
             if accept is None:
@@ -384,6 +392,7 @@ def _try_trial(
         for a, b, c, start in _combinations(
             objects, furniture, parents, x, reach, world, rng, wanted
         ):
+            tried = True
             if reach is not None:
                 renders += 1
                 if renders > 4:  # the visibility test renders: a few per draw at most
@@ -415,6 +424,8 @@ def _try_trial(
             if start is not None:
                 trial["start"] = [round(v, 4) for v in start]
             return trial
+        if not tried:
+            REJECTIONS["no object, destination and start combination"] += 1
     return None
 
 
