@@ -10,6 +10,7 @@ default) is made and observed from the robot's stop, and then:
   (oracle) perception back end. Model loading is left out on both sides (a running robot has
   its models loaded); the local update includes extending the index with its views.
 
+Model and library loading (open3d) happen before the clock on both sides.
 Perception is nearly free with the oracle, so a second ratio charges it at a per-frame cost
 (``--perception-s``, default 0.5 s: Grounding DINO + SAM + CLIP on a GPU) for every frame each
 side perceives. Stored sizes come from the memory's blobs of version 1, per m2 of floor.
@@ -45,6 +46,17 @@ def stored_sizes(memory: Path, version: int) -> dict[str, int]:
         "keyframes": _blob_bytes(memory, keyframes),
         "reloc_index": _blob_bytes(memory, reloc),
     }
+
+
+def _warm_libraries() -> None:
+    """Load what a running robot already has loaded: open3d and scipy's k-d tree."""
+    import numpy as np
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    pts = np.random.default_rng(0).random((100, 3))
+    o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)).voxel_down_sample(0.1)
+    cKDTree(pts).query(pts[:1])
 
 
 def run_update_bench(
@@ -103,6 +115,7 @@ def run_update_bench(
             for o in obs:  # a running robot has its models loaded: not timed on either side
                 if o.perceive is not None:
                     o.perceive(o.views[0])
+            _warm_libraries()  # nor its libraries (open3d's first call takes seconds)
             t0 = time.perf_counter()
             reloc = relocaliser_for(snap, cfg)  # loading the stored index counts
             try:

@@ -66,9 +66,15 @@ def multiscale_coloured_icp(
     previous, finest = 0, int(np.argmin(voxels))
     last_source: Any = None
     last_target: Any = None
-    for s in range(len(voxels)) if scales is None else scales:
+    # the source is voxelised once at the finest size and the coarser sizes from that cloud
+    # (voxel averages of voxel averages): a stop's views give ~0.7 M points, and voxelising
+    # all of them again at every scale cost more than the coarse ICP itself
+    order = list(range(len(voxels))) if scales is None else list(scales)
+    fine_voxel = min(float(voxels[s]) for s in order) if order else 0.0
+    source_fine = source_full.voxel_down_sample(fine_voxel) if order else source_full
+    for s in order:
         voxel = float(voxels[s])
-        source = source_full.voxel_down_sample(voxel)
+        source = source_fine if voxel == fine_voxel else source_fine.voxel_down_sample(voxel)
         if len(source.points) > cfg.icp_max_source_points:
             # seeded thinning: Open3D's random_down_sample draws from a process-wide generator,
             # which made a query's pose depend on what ran before it
