@@ -122,3 +122,16 @@ def test_goals_face_a_face_not_a_corner() -> None:
     a = select_goal(grid, free, (0.4, 0.4), can, 0.45)
     b = select_goal(grid, free, (0.4, 0.4), can, 0.45, face_m=None)
     assert (a.x, a.y) == (b.x, b.y)
+
+
+def test_floor_evidence_does_not_grow_into_a_wall_at_the_grid_edge() -> None:
+    # floor seen up to x = 2 m; one voxel at x = 2.07 m (a wall-mounted thing) stretches the
+    # grid past it: the cells between, where the wall stands, stay unobserved
+    xs, ys = np.meshgrid(np.arange(0.025, 2.0, 0.05), np.arange(0.025, 2.0, 0.05))
+    floor = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    thing = VoxelSet.from_points(np.array([[2.07, 1.0, 0.5]]), size=0.01)
+    grid = build_grid([thing], NavigationConfig(), floor_xy=floor)
+    for y in (0.3, 1.5):
+        assert grid.observed[tuple(grid.cell_of((1.97, y)))]
+        assert not grid.observed[tuple(grid.cell_of((2.02, y)))]
+        assert not grid.observed[tuple(grid.cell_of((2.07, y)))]

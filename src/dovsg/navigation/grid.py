@@ -126,8 +126,11 @@ def build_grid(
             cr = np.floor((xy - origin) / cell).astype(np.int64)
             ok = (cr[:, 0] >= 0) & (cr[:, 0] < w) & (cr[:, 1] >= 0) & (cr[:, 1] < h)
             grid_obs[cr[ok, 1], cr[ok, 0]] = True
-        # sparse floor samples leave single-cell holes; closing fills them without growing
-        grid_obs = ndimage.binary_closing(grid_obs, np.ones((3, 3), bool), border_value=1)
+        # sparse floor samples leave single-cell holes; closing fills them without growing.
+        # Padded with unobserved cells: closing with the outside counted as observed grew the
+        # floor two cells into a wall at the grid's edge (the arm then hit the wall)
+        padded = np.pad(grid_obs, 2, constant_values=False)
+        grid_obs = ndimage.binary_closing(padded, np.ones((3, 3), bool))[2:-2, 2:-2]
     elif len(pts):
         # observed = the bounding box of the map voxels (walls and furniture bound the room)
         vr = np.floor((pts[:, :2] - origin) / cell).astype(np.int64)

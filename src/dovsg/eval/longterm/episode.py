@@ -331,6 +331,8 @@ def _judge_task(
                 "executor_ok": sub["ok"],
                 "ok": ok,
                 "verdict": None if verdict is None else verdict.to_dict(),
+                # stops on contact before the arrival that counted (the Go to re-planned)
+                "bumps": sum(1 for a in sub["attempts"] if a.get("detail", {}).get("collided")),
                 "attempts": attempts,
             }
         )
