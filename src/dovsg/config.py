@@ -256,6 +256,14 @@ class MappingConfig:
         "a voxel seen equally often by two objects goes to: smaller (object) | detections "
         "(more; 4 rooms: overseg 0.036 vs 0.022, recall 0.964 vs 0.971)",
     )
+    lift_large_mask_fraction: float = param(
+        0.1, "ours: issue 6 speed", "masks over this share of the image lift at the large stride"
+    )
+    lift_pixels_per_voxel_large: float = param(
+        1.0,
+        "ours: issue 6 speed",
+        "large masks: one pixel per voxel edge at their far depth (>= 1 pixel per voxel face)",
+    )
     dbscan_coarse_above: int = param(
         8000,
         "ours: issue 6 speed",

@@ -133,3 +133,24 @@ def test_hash_and_bruteforce_association_build_the_same_map(synthetic) -> None:
     assert a.ids() == b.ids()
     for oid in a.ids():
         assert a[oid].voxels.equals(b[oid].voxels) and a[oid].n_detections == b[oid].n_detections
+
+
+def test_large_masks_lift_at_the_large_stride() -> None:
+    from dovsg.fixtures import synthetic_scan
+
+    frames, masks = synthetic_scan(n_frames=2, width=320, height=240)
+    frame, inst = frames[0], masks[0]
+    table = next(s for s in SOLIDS if s.name == "table").instance
+    dets = [d for d in _exact(inst) if d.label in ("table", "box")]
+    assert np.count_nonzero(inst == table) > 0.1 * inst.size  # the table is a large mask
+    cfg = Config()
+    cfg.scan.depth_max_m = 5.0
+    cfg.mapping.lift_pixels_per_voxel = 4.0  # 1 cm voxels at ~2 m: stride 1 for every mask
+    lifted = {}
+    for ppv_large in (4.0, 0.5):
+        cfg.mapping.lift_pixels_per_voxel_large = ppv_large
+        out, _ = Mapper(cfg).lift(frame, dets)
+        lifted[ppv_large] = {d.label: len(d.voxels) for d in out}
+    # the small box is lifted the same way; the table from fewer pixels, so fewer voxels
+    assert lifted[0.5]["box"] == lifted[4.0]["box"]
+    assert lifted[0.5]["table"] < lifted[4.0]["table"]

@@ -150,13 +150,17 @@ class Mapper:
             if det.label in self._floor_like:
                 report.skipped["floor-like label"] += 1
                 continue
+            lifted_px = mask & usable
+            ppv = self.cfg.lift_pixels_per_voxel
+            if np.count_nonzero(lifted_px) > self.cfg.lift_large_mask_fraction * mask.size:
+                ppv = self.cfg.lift_pixels_per_voxel_large
             vox = mask_voxels(
                 frame,
-                mask & usable,
+                lifted_px,
                 size,
                 scan.depth_min_m,
                 scan.depth_max_m,
-                self.cfg.lift_pixels_per_voxel,
+                ppv,
                 one_per_view=True,
             )
             if len(vox) < self.cfg.min_voxels:
