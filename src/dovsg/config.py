@@ -327,11 +327,16 @@ class GraphConfig:
     inside_rim_allowance_m: float = param(
         0.01, "ours", "a container's interior reaches this far above its rim (fruit in a bowl)"
     )
-    container_top_layer_m: float = param(
-        0.03,
+    open_containers: list[str] = param(
+        ["bowl", "basket", "bin", "tray", "box", "crate", "drawer"],
         "ours: issue 7 mapped rooms",
-        "an object whose supporting surface lies within this of a container's top rests on it "
-        "(not inside): noisy maps sink thin objects into a smeared top (keys on a TV stand)",
+        "containers open at the top; any other container holds an object only where it also "
+        "covers it from above (noisy maps sink thin objects into a cabinet's smeared top)",
+    )
+    closed_cover: float = param(
+        0.5,
+        "ours: issue 7",
+        "share of the object's footprint a closed container must cover above it",
     )
     query_link_min_ratio: float = param(
         0.9, "ours", "'A on B': a B candidate must score this share of the best B to count"

@@ -158,9 +158,15 @@ def test_thin_object_sunk_into_a_noisy_container_top_is_on_it() -> None:
     g = build_graph(objs)
     assert (g.parent("keys"), g.edges["keys"].relation) == ("stand", Relation.ON)
     assert (g.parent("spoon"), g.edges["spoon"].relation) == ("drawer", Relation.INSIDE)
-    # without the top-layer check (a 0 cm layer) the keys would count as inside
+    # a shallow bowl (6 cm) with a lemon 2 cm above its bottom, 4 cm below its rim: inside
+    bowl = box_voxels((3.0, 0.0, 0.75), (3.16, 0.16, 0.81), 0.01, open_top_shell=True)
+    lemon = box_voxels((3.05, 0.05, 0.77), (3.12, 0.12, 0.82), 0.01)
+    objs += [MapObject("bowl", "bowl", bowl), MapObject("lemon", "lemon", lemon)]
+    g = build_graph(objs)
+    assert (g.parent("lemon"), g.edges["lemon"].relation) == ("bowl", Relation.INSIDE)
+    # were the stand open at the top (no cover needed), the keys would count as inside
     cfg = Config()
-    cfg.graph.container_top_layer_m = 0.0
+    cfg.graph.open_containers = [*cfg.graph.open_containers, "tv stand"]
     assert build_graph(objs, cfg).edges["keys"].relation is Relation.INSIDE
 
 

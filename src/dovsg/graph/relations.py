@@ -8,9 +8,11 @@ For an object X the parent edge is chosen in this order:
 2. **inside**: the innermost (smallest hull) container holding >= ``inside_ratio`` of X's voxels
    in its 3-D hull (swept ``inside_rim_allowance_m`` upwards: fruit heaped in a bowl
    protrudes a little), with X's bottom more than ``support_contact_tol_m`` below the container's
-   top (a thin phone lying on a TV stand's top shares its voxel row, yet is on it), and X not
-   resting on the container's top layer (its supporting surface within ``container_top_layer_m``
-   of the container's top: on noisy maps a thin object sinks a few cm into a smeared top).
+   top (a thin phone lying on a TV stand's top shares its voxel row, yet is on it). A closed
+   container (any container not in ``open_containers``: a cabinet, a fridge, furniture owning
+   drawers) holds X only where it also covers X from above (its top over >= ``closed_cover``
+   of X's footprint): on noisy maps a thin object on a cabinet's top sinks a few cm into the
+   top's smeared voxels and falls in the hull, but nothing of the cabinet lies above it.
    Containers are the config's container classes plus every object owning a part.
 3. **on** a supporter: an object below X whose surface under X is at most
    ``max_support_gap_m`` below X's bottom and whose surface layer's footprint covers
@@ -233,7 +235,7 @@ class RelationRules:
             # resting on the container's top is "on" it, not in it (a phone on a TV stand)
             if info.lo[2] >= c.hi[2] - self.cfg.support_contact_tol_m - _EPS:
                 continue
-            if self._rests_on_top(oid, cid):
+            if not self._is_open(c) and not self._covered_from_above(oid, cid):
                 continue
             pts = self.shape(oid).centres
             # cheap bound first: the hull lies inside the container's box
@@ -249,26 +251,20 @@ class RelationRules:
                 best, best_id = key, cid
         return best_id
 
-    def _rests_on_top(self, oid: str, cid: str) -> bool:
-        """Whether X lies on the container's top layer (so it is on it, not in it).
+    def _is_open(self, c: ObjectInfo) -> bool:
+        return c.label.strip().lower() in {n.lower() for n in self.cfg.open_containers}
 
-        On noisy maps a thin object on a cabinet's top sinks into the top's smeared voxels by a
-        few cm, below the ``support_contact_tol_m`` of the box test above, and most of it then
-        falls in the hull. Here the surface under X (the highest container voxel within the
-        support search around X's footprint whose top is at most ``support_contact_tol_m``
-        above X's bottom) is compared with the container's top: within ``container_top_layer_m`` of
-        it, X rests on the top. Contents of a drawer, a bowl or a shelved cabinet stand on a
-        floor well below the container's top.
-        """
+    def _covered_from_above(self, oid: str, cid: str) -> bool:
+        """Whether the container has voxels above X over >= ``closed_cover`` of X's footprint
+        (their bottoms more than ``support_contact_tol_m`` above X's top: noise on a top board
+        under X stays below that)."""
         cfg = self.cfg
         x, s = self.shape(oid), self.shape(cid)
-        around = dilate_cells(x.footprint, cfg.support_search_cells)
-        below = in_sorted(around, s.voxel_cells) & (
-            s.tops <= x.bottom + cfg.support_contact_tol_m + _EPS
-        )
-        if not below.any():
+        above = s.centres[:, 2] - s.voxel / 2 > x.hi[2] + cfg.support_contact_tol_m + _EPS
+        if not above.any():
             return False
-        return float(s.tops[below].max()) >= float(s.hi[2]) - cfg.container_top_layer_m - _EPS
+        cells = np.unique(s.voxel_cells[above])
+        return float(in_sorted(cells, x.footprint).mean()) >= cfg.closed_cover - _EPS
 
     def _supporter(self, oid: str) -> str | None:
         info = self.infos[oid]
