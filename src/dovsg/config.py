@@ -695,6 +695,9 @@ class ExecutorConfig:
     reach_step_m: float = param(
         0.1, "ours", "Pick up out of the arm's reach: step the base this much closer, once"
     )
+    approach_above_m: float = param(
+        0.15, "ours", "a pre-grasp the arm cannot swing to directly is reached from this above"
+    )
     stop_replans: int = param(
         2, "ours", "Go to: re-plans around a contact after a stop, on top of max_attempts"
     )

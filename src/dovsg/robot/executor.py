@@ -58,7 +58,7 @@ from dovsg.robot.memory_link import (
     MemoryUpdater,
     SkillEvent,
 )
-from dovsg.robot.protocol import Collision, Robot
+from dovsg.robot.protocol import Collision, MotionResult, Robot
 from dovsg.robot.replan import Replan
 from dovsg.types import Pose
 
@@ -369,6 +369,10 @@ class Executor:
                 pre = grasp.copy()
                 pre[:3, 3] -= back * grasp[:3, 2]
                 res = self.robot.move_arm_pose(pre)
+                if not res.ok and res.collision is not None:
+                    # the swing from home sweeps the arm through a neighbour (a counter's
+                    # edge over an open drawer): reach a pose above first, then go down
+                    res = self._via_above(pre)
                 if res.ok:
                     break
                 reasons.append(f"{cand.kind} pre-grasp {back:.2f} m: {res.reason}")
@@ -418,6 +422,16 @@ class Executor:
                 {**detail, "grasp": cand.kind, "tier": cand.tier, "width_m": cand.width_m},
             )
         return Attempt(False, "; ".join(reasons), target.id, detail)
+
+    def _via_above(self, pose: Pose) -> MotionResult:
+        """``pose`` reached from ``executor.approach_above_m`` straight above it, down a line;
+        the first refusal's result when neither works."""
+        above = pose.copy()
+        above[2, 3] += self.cfg.executor.approach_above_m
+        first = self.robot.move_arm_pose(above)
+        if not first.ok:
+            return first
+        return self.robot.move_arm_line(pose)  # refused: the arm stays above (caller: home)
 
     def _clear_and_home(self, released: Pose, home: tuple[float, ...]) -> None:
         """After a release: back out along the approach (up for a top-down gripper, away for
