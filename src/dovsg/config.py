@@ -705,6 +705,9 @@ class ExecutorConfig:
         0.03, "ours", "arrival check after the update: goal distance + this (test: 0.6 m)"
     )
     arrival_yaw_deg: float = param(15.0, "issue 11", "arrival: facing the target within this")
+    reface_deg: float = param(
+        3.0, "ours", "after an arrival, turn to the nearest target point when this far off it"
+    )
 
 
 @dataclass

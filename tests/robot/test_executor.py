@@ -105,7 +105,9 @@ def test_relocalised_pose_replaces_the_odometry(tmp_path: Path) -> None:
 
     ex = Executor(robot, _memory(), WordEncoder(), Config(), update=update, work_dir=tmp_path)
     entry = ex.run_subtask(Subtask(GO_TO, "apple"))
-    assert entry.ok and len(fixed) == 1 and np.allclose(robot.base_pose(), fixed[0])
+    # the base stands where the relocalisation put it (it may turn in place to face the apple)
+    assert entry.ok and len(fixed) == 1
+    assert np.allclose(robot.base_pose()[:2, 3], fixed[0][:2, 3])
 
     # relocalised back at the start: the arrival does not count, the next try drives again
     start = pose_to_matrix(-0.8, -0.8, 0.0)

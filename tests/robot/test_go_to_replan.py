@@ -101,3 +101,15 @@ def test_pick_up_acts_on_the_object_the_go_to_reached(tmp_path: Path) -> None:
     ex.memory = Memory([o for o in mem.objects if o.id != other], mem.graph)
     again = ex._visited_or_ground("apple", frozenset())
     assert not isinstance(again, NotFound) and again.id != other
+
+
+def test_an_arrival_turns_to_face_the_nearest_point() -> None:
+    robot = DummyRobot(start=(-1.2, -0.45, 0.0), obstacles=[Rect("table", 0.6, -0.4, 1.2, 0.4)])
+    ex = Executor(robot, _memory(), WordEncoder(), Config())
+    entry = ex.run_subtask(Subtask(GO_TO, "apple"))
+    assert entry.ok
+    x, y, yaw = matrix_to_pose(robot.base_pose())
+    pts = np.asarray(_objects()["apple"].voxels.centres())[:, :2]
+    k = int(np.argmin(np.hypot(pts[:, 0] - x, pts[:, 1] - y)))
+    err = np.rad2deg(np.arctan2(pts[k, 1] - y, pts[k, 0] - x) - yaw)
+    assert abs((err + 180) % 360 - 180) <= Config().executor.reface_deg + 0.5

@@ -307,6 +307,23 @@ class Executor:
             return f"facing {target.label} ({target.id}) {err:.0f} deg off"
         return ""
 
+    def _face(self, target: Grounded) -> float:
+        """Turn in place to face the target's nearest point from where the base now is (the
+        goal's yaw faced it from the goal cell's centre; the base stops a few cm off it, and the
+        update may have moved the point). Returns the turn in degrees (0: none needed)."""
+        x, y, yaw = matrix_to_pose(self.robot.base_pose())
+        tp = np.asarray(target.points, dtype=np.float64).reshape(-1, 3)[:, :2]
+        if not len(tp):
+            return 0.0
+        k = int(np.argmin(np.hypot(tp[:, 0] - x, tp[:, 1] - y)))
+        turn = float(np.arctan2(tp[k, 1] - y, tp[k, 0] - x)) - yaw
+        turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
+        if abs(np.rad2deg(turn)) <= self.cfg.executor.reface_deg:
+            return 0.0
+        w = float(np.deg2rad(self.cfg.navigation.max_angular_deg_s) / 2) * float(np.sign(turn))
+        res = self.robot.move_base_velocity(0.0, w, abs(turn) / abs(w))
+        return round(float(np.rad2deg(turn)), 1) if res.ok else 0.0
+
     def _grasp_points(self, target: Grounded) -> tuple[np.ndarray, dict[str, Any]]:
         """The target's points in the base frame: live perception when configured (falling
         back to the memory's when it sees nothing), else the memory's."""
@@ -611,6 +628,9 @@ class Executor:
                         attempt.reason = f"after the memory update: {problem}"
                         continue
                     there = now if isinstance(now, Grounded) else target
+                    turned = self._face(there)
+                    if turned:
+                        attempt.detail["refaced_deg"] = turned
                     self.visited[phrase.strip().lower()] = there.id
                     self._tell("arrived", there)
                 if attempt.ok:
