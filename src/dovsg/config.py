@@ -594,6 +594,12 @@ class NavigationConfig:
         "occupied cells this many cells apart are joined: a 320x240-mapped desk top had 17 % "
         "of its cells under k (3 grew every edge by a cell and closed corridors)",
     )
+    floor_edge_erode_cells: int = param(
+        1,
+        "ours",
+        "floor evidence: cells this close to unseen space are not trusted (depth noise put floor "
+        "samples 5-8 cm into the kitchen wall; the arm hit it at 1.02 m)",
+    )
     safety_margin_m: float = param(
         0.03, "ours", "added to the base's radius (whole band): map error and drift between fixes"
     )

@@ -130,8 +130,12 @@ def test_floor_evidence_does_not_grow_into_a_wall_at_the_grid_edge() -> None:
     xs, ys = np.meshgrid(np.arange(0.025, 2.0, 0.05), np.arange(0.025, 2.0, 0.05))
     floor = np.stack([xs.ravel(), ys.ravel()], axis=1)
     thing = VoxelSet.from_points(np.array([[2.07, 1.0, 0.5]]), size=0.01)
+    raw = build_grid([thing], NavigationConfig(floor_edge_erode_cells=0), floor_xy=floor)
     grid = build_grid([thing], NavigationConfig(), floor_xy=floor)
     for y in (0.3, 1.5):
-        assert grid.observed[tuple(grid.cell_of((1.97, y)))]
-        assert not grid.observed[tuple(grid.cell_of((2.02, y)))]
-        assert not grid.observed[tuple(grid.cell_of((2.07, y)))]
+        assert raw.observed[tuple(raw.cell_of((1.97, y)))]
+        assert not raw.observed[tuple(raw.cell_of((2.02, y)))]
+        assert not raw.observed[tuple(raw.cell_of((2.07, y)))]
+        # by default the floor's edge cell is not trusted either (noise reaches into walls)
+        assert grid.observed[tuple(grid.cell_of((1.92, y)))]
+        assert not grid.observed[tuple(grid.cell_of((1.97, y)))]

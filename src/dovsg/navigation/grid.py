@@ -131,6 +131,11 @@ def build_grid(
         # floor two cells into a wall at the grid's edge (the arm then hit the wall)
         padded = np.pad(grid_obs, 2, constant_values=False)
         grid_obs = ndimage.binary_closing(padded, np.ones((3, 3), bool))[2:-2, 2:-2]
+        if cfg.floor_edge_erode_cells > 0:
+            # the floor's edge is where a wall (never mapped) stands: depth noise puts floor
+            # samples a few cm into it, so the edge cells are not trusted
+            size = 2 * cfg.floor_edge_erode_cells + 1
+            grid_obs = ndimage.binary_erosion(grid_obs, np.ones((size, size), bool))
     elif len(pts):
         # observed = the bounding box of the map voxels (walls and furniture bound the room)
         vr = np.floor((pts[:, :2] - origin) / cell).astype(np.int64)
