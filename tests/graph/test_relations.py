@@ -100,6 +100,31 @@ def test_door_with_more_voxels_than_its_cabinet_still_belongs_to_it() -> None:
     assert (g.parent("door"), g.edges["door"].relation) == ("cab", Relation.BELONG)
 
 
+def test_drawer_belongs_to_a_counter_mapped_as_its_top_slab() -> None:
+    # the counter's front is all drawer fronts: the map keeps only its top slab (0.84-0.91),
+    # which starts above the upper drawer (0.47-0.89) yet owns it; a cup in the drawer and a
+    # kettle on the slab own nothing, and the slab itself still stands on the floor
+    slab = box_voxels((0.0, 0.0, 0.84), (0.6, 1.0, 0.91), 0.01)
+    drawer = box_voxels((0.6, 0.1, 0.47), (0.63, 0.6, 0.89), 0.01)
+    cup = box_voxels((0.55, 0.2, 0.5), (0.6, 0.25, 0.58), 0.01)
+    kettle = box_voxels((0.45, 0.3, 0.91), (0.6, 0.45, 1.1), 0.01)
+    objs = [
+        MapObject("slab", "counter", slab),
+        MapObject("drawer", "drawer", drawer, is_part=True),
+        MapObject("kettle", "kettle", kettle),
+    ]
+    g = build_graph(objs)
+    g.validate()
+    assert (g.parent("drawer"), g.edges["drawer"].relation) == ("slab", Relation.BELONG)
+    assert (g.parent("kettle"), g.edges["kettle"].relation) == ("slab", Relation.ON)
+    assert g.parent("slab") == FLOOR_ID
+    # a small object beside the drawer never owns it, though it reaches down to its top
+    g = build_graph(
+        [MapObject("drawer", "drawer", drawer, is_part=True), MapObject("c", "cup", cup)]
+    )
+    assert g.edges["drawer"].relation is Relation.ON and g.parent("c") == FLOOR_ID
+
+
 def test_inside_needs_95_percent() -> None:
     box = box_voxels((0, 0, 0), (0.4, 0.4, 0.3), 0.01, open_top_shell=True)
     # 20 cm tall bottle in a 30 cm box: inside; 40 cm tall: sticks out, so on the box bottom

@@ -68,6 +68,7 @@ def build_graph(objects: Objects, cfg: Config | None = None, version: int = 0) -
     rules = RelationRules(objs, infos, gcfg, classes)
     owners = {oid: e for oid in infos if (e := rules.owner(oid, version)) is not None}
     containers = rules.containers(owners)
+    rules.use_owners(owners)
     edges = {oid: owners.get(oid) or rules.placement(oid, containers, version) for oid in infos}
     nodes = {oid: object_node(objs[oid], infos[oid]) for oid in infos}
     return SceneGraph(nodes, edges)
@@ -168,6 +169,12 @@ def update_graph(
         extra.update(children.get(cid, ()))
         i = rules.infos[cid]
         extra.update(rules.near_xy(np.asarray(i.lo), np.asarray(i.hi), margin))
+    # an owner whose set of non-leaf parts changed may rank differently when placed
+    for oid in affected | changed:
+        for e in (graph.edges.get(oid), owners.get(oid)):
+            if e is not None and e.relation is Relation.BELONG:
+                extra.add(e.parent)
+    rules.use_owners(owners)
     extra = (extra & new_ids) - affected
     for oid in extra:
         if (e := rules.owner(oid, version)) is not None:

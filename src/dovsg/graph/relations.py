@@ -23,8 +23,11 @@ For an object X the parent edge is chosen in this order:
 
 Why the result is always a tree: every candidate parent of a non-leaf-part object must rank
 strictly below it in the total order ``(lowest voxel row, -box volume, -voxel count, id)`` (a
-supporter is lower, a container or an owner holds the object so it starts no higher and its
-box is bigger), and leaf parts
+supporter is lower, a container holds the object so it starts no higher and its box is bigger);
+a non-leaf part may also belong to a larger owner that starts above it (a counter mapped as its
+top slab), and an owner is then placed against its *cluster* rank (the lowest of it and its
+non-leaf parts), so every placement edge lowers the cluster rank and belong edges stay within a
+cluster; leaf parts
 (handles, knobs) never parent anything. Every chain of edges therefore strictly decreases in
 rank and ends at the floor, and because each choice depends only on the object and its
 neighbours, a local update can recompute just the affected objects (see :mod:`.build`).
@@ -139,6 +142,7 @@ class RelationRules:
         self.lo = np.array([self.infos[i].lo for i in self.ids], dtype=np.float64).reshape(-1, 3)
         self.hi = np.array([self.infos[i].hi for i in self.ids], dtype=np.float64).reshape(-1, 3)
         self._shapes: dict[str, ObjectShape] = {}
+        self._cluster: dict[str, tuple[int, int, int, str]] = {}
 
     # ---- geometry access --------------------------------------------------------------
     def shape(self, oid: str) -> ObjectShape:
@@ -196,7 +200,17 @@ class RelationRules:
             c = self.infos[cid]
             if c.is_leaf_part:
                 continue
-            if not info.is_leaf_part and (c.is_part or not c.rank < info.rank):
+            # a part's owner starts no higher than it, or (a counter mapped as its top slab over
+            # a front of drawers) has the larger box and reaches down to the part's top (what
+            # lies in a drawer or on the counter never owns it); owners are then placed by their
+            # cluster rank, which keeps the tree (see use_owners)
+            if not info.is_leaf_part and (
+                c.is_part
+                or not (
+                    c.rank < info.rank
+                    or (c.box_cells > info.box_cells and c.lo[2] <= info.hi[2] + _EPS)
+                )
+            ):
                 continue
             d, _ = self.shape(cid).kdtree.query(
                 self.shape(oid).centres, distance_upper_bound=radius + _EPS
@@ -211,6 +225,27 @@ class RelationRules:
         if best_id is None:
             return None
         return Edge(oid, best_id, Relation.BELONG, RULE_BELONG, version)
+
+    def use_owners(self, owner_edges: Mapping[str, Edge]) -> None:
+        """Cluster ranks from the belong edges: an owner ranks as its lowest non-leaf part.
+
+        Placing an owner (and only an owner) against its cluster rank keeps the graph a tree
+        although a part may belong to an owner that starts above it: every placement edge
+        strictly lowers the cluster rank, and belong edges of non-leaf parts stay in a cluster.
+        """
+        cluster: dict[str, tuple[int, int, int, str]] = {}
+        for e in owner_edges.values():
+            part = self.infos.get(e.child)
+            if e.relation is not Relation.BELONG or part is None or part.is_leaf_part:
+                continue
+            if e.parent not in self.infos:
+                continue
+            cur = cluster.get(e.parent, self.infos[e.parent].rank)
+            cluster[e.parent] = min(cur, part.rank)
+        self._cluster = cluster
+
+    def placement_rank(self, oid: str) -> tuple[int, int, int, str]:
+        return self._cluster.get(oid, self.infos[oid].rank)
 
     # ---- rules 2-4: placement -----------------------------------------------------------
     def placement(self, oid: str, containers: set[str], version: int = 0) -> Edge:
@@ -230,7 +265,7 @@ class RelationRules:
         best_id = None
         for cid in self._near_3d(oid, self.cfg.inside_rim_allowance_m):
             c = self.infos[cid]
-            if cid not in containers or not c.rank < info.rank:
+            if cid not in containers or not c.rank < self.placement_rank(oid):
                 continue
             # resting on the container's top is "on" it, not in it (a phone on a TV stand)
             if info.lo[2] >= c.hi[2] - self.cfg.support_contact_tol_m - _EPS:
@@ -267,14 +302,14 @@ class RelationRules:
         return float(in_sorted(cells, x.footprint).mean()) >= cfg.closed_cover - _EPS
 
     def _supporter(self, oid: str) -> str | None:
-        info = self.infos[oid]
         cfg = self.cfg
         margin = (cfg.support_search_cells + 1) * cfg.footprint_cell_m
         i = self._index[oid]
+        row = self.placement_rank(oid)[0]
         cands = [
             c
             for c in self.near_xy(self.lo[i], self.hi[i], margin)
-            if c != oid and not self.infos[c].is_leaf_part and self.infos[c].rank[0] < info.rank[0]
+            if c != oid and not self.infos[c].is_leaf_part and self.infos[c].rank[0] < row
         ]
         if not cands:
             return None
