@@ -26,7 +26,7 @@ def _grasp_off_centre(offset_m: float, push_max_m: float) -> tuple[bool, float]:
         inv = np.linalg.inv(robot.true_base_pose())
         target = inv[:3, :3] @ np.asarray(body) + inv[:3, 3]
         # fingers along the base x (yaw 0), across the mug's body (its handle is along +y)
-        assert robot.move_arm_pose(gripper_down_pose(target + [0, 0, 0.1], 0.0)).ok
+        assert robot.move_arm_pose(gripper_down_pose(target + np.array([0.0, 0.0, 0.1]), 0.0)).ok
         assert robot.move_arm_line(gripper_down_pose(target, 0.0)).ok
         before = world.object_pose("mug")[:3, 3].copy()
         held = robot.close_gripper()
