@@ -167,10 +167,10 @@ def _second_change(
     level: str,
 ) -> tuple[list[dict[str, Any]], list[np.ndarray]]:
     from dovsg.sim.changes import (
-        _centre,
-        _free_stops,
         apply_level,
         fill_parents,
+        free_stops,
+        instance_centre,
         make_context,
         visible_from_stops,
         write_observations,
@@ -189,13 +189,13 @@ def _second_change(
             ctx = make_context(world, run, cfg, np.random.default_rng([seed, 97, attempt]))
             by_gt = {i.gt_id: i for i in world.instances}
             places = [
-                _centre(world, by_gt[task1["object"]]),
-                _centre(world, by_gt[task1["destination"]]),
+                instance_centre(world, by_gt[task1["object"]]),
+                instance_centre(world, by_gt[task1["destination"]]),
             ]
-            task1_stops = [s for p in places for s in _free_stops(ctx, p)[:3]]
+            task1_stops = [s for p in places for s in free_stops(ctx, p)[:3]]
 
             def near_task1(inst: Any, places: list[np.ndarray] = places) -> bool:
-                c = _centre(world, inst)
+                c = instance_centre(world, inst)
                 return (
                     inst.gt_id not in busy
                     and min(float(np.hypot(*(c[:2] - p[:2]))) for p in places) <= NEAR_TASK_M

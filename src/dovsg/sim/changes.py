@@ -98,7 +98,7 @@ def _overlaps_others(world: SimWorld, key: str) -> bool:
     return False
 
 
-def _free_stops(ctx: Context, target: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+def free_stops(ctx: Context, target: NDArray[np.float64]) -> list[NDArray[np.float64]]:
     """Stand-off base poses around ``target`` whose footprint is on free floor."""
     w = ctx.world
     room = w.spec.room
@@ -132,7 +132,7 @@ def visible_from_stops(
     return best, where
 
 
-def _centre(world: SimWorld, inst: Instance) -> NDArray[np.float64]:
+def instance_centre(world: SimWorld, inst: Instance) -> NDArray[np.float64]:
     lo, hi = world.aabb(inst)
     return (lo + hi) / 2
 
@@ -198,7 +198,7 @@ def _minor(ctx: Context) -> list[dict[str, Any]]:
                 and ctx.pixels(ctx.scan_poses[frames[0]], inst) >= ctx.min_pixels
             )
             if ok:
-                ctx.stops = _free_stops(ctx, _centre(w, inst))[:1]
+                ctx.stops = free_stops(ctx, instance_centre(w, inst))[:1]
                 return [
                     _entry(
                         "moved",
@@ -287,7 +287,7 @@ def _positional(ctx: Context) -> list[dict[str, Any]]:
             hidden_from_old = all(
                 ctx.pixels(ctx.scan_poses[fr], inst) < ctx.min_pixels for fr in frames
             )
-            stops = _free_stops(ctx, _centre(w, inst))
+            stops = free_stops(ctx, instance_centre(w, inst))
             seen_new, stop = visible_from_stops(ctx, inst, stops[:4])
             if (
                 new_sup is not None
@@ -297,7 +297,7 @@ def _positional(ctx: Context) -> list[dict[str, Any]]:
                 and seen_new >= ctx.min_pixels
                 and stop is not None
             ):
-                ctx.stops = [stop, *_free_stops(ctx, np.asarray(old_pos))[:1]]
+                ctx.stops = [stop, *free_stops(ctx, np.asarray(old_pos))[:1]]
                 return [
                     _entry(
                         "moved",
@@ -347,7 +347,7 @@ def _open_container(ctx: Context) -> list[dict[str, Any]] | None:
                 w.set_object_pose(c.key, pos[:3].tolist(), o.orientation)
                 moved_contents.append(c)
             w.settle(SETTLE_STEPS, only={c.key for c in contents})
-        stops = _free_stops(ctx, _centre(w, part))
+        stops = free_stops(ctx, instance_centre(w, part))
         seen = {c.instance_id: visible_from_stops(ctx, c, stops[:4]) for c in contents}
         if max(n for n, _ in seen.values()) < ctx.min_pixels:
             w.set_joint(fkey, pname, 0.0)
@@ -412,7 +412,7 @@ def _new_object(ctx: Context) -> list[dict[str, Any]]:
         obj.position = [0.0, 0.0, -5.0]  # parked below the floor until placed
         inst = w.add_object(obj)
         if _place_on(ctx, obj.key, f, srf, m, margin=k.footprint + 0.02):
-            stops = _free_stops(ctx, _centre(w, inst))
+            stops = free_stops(ctx, instance_centre(w, inst))
             n, stop = visible_from_stops(ctx, inst, stops[:4])
             if n >= ctx.min_pixels and stop is not None:
                 ctx.stops = [stop]

@@ -30,10 +30,10 @@ from dovsg.config import Config
 from dovsg.fsutil import atomic_write_json
 from dovsg.sim.changes import (
     LEVELS,
-    _centre,
-    _free_stops,
     apply_level,
     fill_parents,
+    free_stops,
+    instance_centre,
     make_context,
     visible_from_stops,
     write_change_files,
@@ -398,7 +398,8 @@ def _try_trial(
                 if renders > 4:  # the visibility test renders: a few per draw at most
                     break
             stops = (
-                _free_stops(ctx, _centre(world, a))[:3] + _free_stops(ctx, _centre(world, b))[:3]
+                free_stops(ctx, instance_centre(world, a))[:3]
+                + free_stops(ctx, instance_centre(world, b))[:3]
             )
             seen, stop = visible_from_stops(ctx, x, stops)
             if seen < ctx.min_pixels or stop is None:
