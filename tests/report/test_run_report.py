@@ -50,6 +50,7 @@ def test_task_outcomes_split_the_plan_and_the_log():
     second = tasks[1]["subtasks"]
     assert [s["ok"] for s in second] == [True, False, None, None]
     assert second[1]["attempts"] == 2 and second[1]["reason"] == "no path: blocked"
+    assert second[1]["reasons"] == ["no path: blocked"] * 2
     assert second[2]["attempts"] == 0 and second[2]["reason"] == ""
 
 
@@ -169,3 +170,29 @@ def test_write_report_round_trips_and_checks(tmp_path):
     all_ok = task_outcomes(TASKS, PLAN, _episode(8))
     with pytest.raises(ValueError, match="must say what failed"):
         check_report(_doc(tasks=all_ok, failures=[]))
+
+
+def test_markdown_numbers_different_reasons_of_the_tries():
+    doc = {
+        "run_id": "r2",
+        "status": "partial",
+        "tasks": [
+            {
+                "task": 1,
+                "instruction": "Move the can.",
+                "ok": False,
+                "subtasks": [
+                    {
+                        "action": "Go to",
+                        "object1": "can",
+                        "ok": False,
+                        "attempts": 2,
+                        "reason": "not found: best match keys",
+                        "reasons": ["no path: blocked", "not found: best match keys"],
+                    }
+                ],
+            }
+        ],
+    }
+    text = report_markdown(doc)
+    assert "| 2 | 1: no path: blocked; 2: not found: best match keys |" in text

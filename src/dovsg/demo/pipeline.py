@@ -31,6 +31,7 @@ import numpy as np
 
 from dovsg.config import Config
 from dovsg.errors import DovsgError
+from dovsg.fsutil import atomic_write_json
 from dovsg.runs import RunRecorder, machine_info
 
 log = logging.getLogger(__name__)
@@ -182,6 +183,9 @@ def run_demo(
             execution.stops_xy = execution.stops_xy or seen.stops_xy
             execution.note += "; " + seen.note
     doc["execution"] = execution.summary()
+    if execution.episode is not None:  # every attempt with its reason and memory update
+        atomic_write_json(rec.path / "episode.json", execution.episode)
+        doc["execution"]["episode"] = "episode.json"
     if scenario is not None:
         doc["tasks"] = task_outcomes(
             scenario.trial["tasks"],

@@ -61,6 +61,8 @@ def task_outcomes(
                     "ok": None if log is None else bool(log.get("ok")),
                     "attempts": len(attempts),
                     "reason": attempts[-1].get("reason", "") if attempts else "",
+                    # every failed try's reason: the first often says why the last was left
+                    "reasons": [a.get("reason", "") for a in attempts if not a.get("ok")],
                 }
             )
         ran = [r["ok"] for r in rows if r["ok"] is not None]
@@ -147,7 +149,12 @@ def report_markdown(doc: dict[str, Any]) -> str:
             what = s["action"] + " " + str(s["object1"])
             if s.get("object2"):
                 what += f" -> {s['object2']}"
-            reason = str(s.get("reason", "")).replace("|", "/")[:120]
+            tries = [r for r in s.get("reasons") or [s.get("reason", "")] if r]
+            if len(set(tries)) <= 1:  # one reason (or the same on every try): once
+                text = tries[0] if tries else ""
+            else:
+                text = "; ".join(f"{k}: {r}" for k, r in enumerate(tries, 1))
+            reason = text.replace("|", "/")[:240]
             lines.append(f"| | {what} | {_mark(s['ok'])} | {s['attempts']} | {reason} |")
     ch = doc.get("changes", {})
     lines += ["", "## Scene changes: applied vs detected", ""]
