@@ -36,12 +36,13 @@ def test_pick_and_place_in_the_simulated_office(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-# bedroom seed 1 (headphones -> nightstand) passes too, but took 144 s at load ~20: left out
-# of the suite for its time budget (run it with the benchmark's chooser, see docs/robot.md)
-@pytest.mark.parametrize(("room", "seed"), [("kitchen", 2)])
+# with the office test above: one seed per room type, as the benchmark's chooser picks it
+# (about 20 s each at load 4)
+@pytest.mark.parametrize(("room", "seed"), [("kitchen", 2), ("living_room", 0), ("bedroom", 0)])
 def test_a_chosen_episode_runs_end_to_end(tmp_path: Path, room: str, seed: int) -> None:
     """A seed of a further room type as the benchmark chooses it (kitchen: a lemon to the
-    counter): the chooser and the executor plan on the same grid, so the Go to's succeed."""
+    counter): the chooser and the executor plan on the same grid, so the Go to's succeed and
+    the pick and place hold on the simulator's truth."""
     pytest.importorskip("pybullet")
     from dovsg.eval.skills import choose_episode, pick_place_episode
     from dovsg.sim.scan import generate_settled
