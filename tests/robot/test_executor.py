@@ -19,13 +19,20 @@ from dovsg.robot.protocol import Observation
 from tests.word_encoder import WordEncoder
 
 
-def _memory() -> Memory:
-    v = 0.02
-    objs = {
+def room_walls(v: float = 0.02) -> dict[str, MapObject]:
+    """The four walls of the 5 m x 4.5 m test room, as map objects."""
+    return {
         "w0": MapObject("w0", "wall", box_voxels((-2.0, -2.0, 0.0), (3.0, -1.9, 1.4), v)),
         "w1": MapObject("w1", "wall", box_voxels((-2.0, 2.4, 0.0), (3.0, 2.5, 1.4), v)),
         "w2": MapObject("w2", "wall", box_voxels((-2.0, -2.0, 0.0), (-1.9, 2.5, 1.4), v)),
         "w3": MapObject("w3", "wall", box_voxels((2.9, -2.0, 0.0), (3.0, 2.5, 1.4), v)),
+    }
+
+
+def _memory() -> Memory:
+    v = 0.02
+    objs = {
+        **room_walls(v),
         "table": MapObject("table", "table", box_voxels((0.6, -0.4, 0.70), (1.2, 0.4, 0.74), 0.01)),
         "apple": MapObject(
             "apple", "apple", box_voxels((0.6, -0.03, 0.74), (0.66, 0.03, 0.80), 0.01)

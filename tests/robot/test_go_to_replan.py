@@ -16,6 +16,7 @@ from dovsg.robot.base_motion import matrix_to_pose
 from dovsg.robot.dummy import DummyRobot, Rect
 from dovsg.robot.executor import Executor, Memory, MemoryUpdate
 from dovsg.robot.protocol import Observation
+from tests.robot.test_executor import room_walls
 from tests.word_encoder import WordEncoder
 
 
@@ -23,10 +24,7 @@ def _objects(apple_xy: tuple[float, float] = (0.63, 0.0)) -> dict[str, MapObject
     v = 0.02
     ax, ay = apple_xy
     return {
-        "w0": MapObject("w0", "wall", box_voxels((-2.0, -2.0, 0.0), (3.0, -1.9, 1.4), v)),
-        "w1": MapObject("w1", "wall", box_voxels((-2.0, 2.4, 0.0), (3.0, 2.5, 1.4), v)),
-        "w2": MapObject("w2", "wall", box_voxels((-2.0, -2.0, 0.0), (-1.9, 2.5, 1.4), v)),
-        "w3": MapObject("w3", "wall", box_voxels((2.9, -2.0, 0.0), (3.0, 2.5, 1.4), v)),
+        **room_walls(v),
         "table": MapObject("table", "table", box_voxels((0.6, -0.4, 0.70), (1.2, 0.4, 0.74), 0.01)),
         "apple": MapObject(
             "apple",

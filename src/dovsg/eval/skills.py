@@ -28,6 +28,7 @@ from dovsg.mapping.objects import MapObject
 from dovsg.navigation.bench import height_profile
 from dovsg.robot.executor import Executor
 from dovsg.robot.memory_link import Memory, MemoryUpdate, MemoryUpdater
+from dovsg.sim.trials import SURFACES  # one list of support furniture with the trial draw
 
 
 def _shell(lo: NDArray[np.float64], hi: NDArray[np.float64], size: float) -> NDArray[np.float64]:
@@ -194,18 +195,6 @@ def reachable_starts(
     d, _ = cKDTree(points[:, :2]).query(grid.centre_of(rc))
     good = np.unique(labels[rc[d <= reach_m, 0], rc[d <= reach_m, 1]])
     return starts & np.isin(labels, good[good > 0])
-
-
-SURFACES = (
-    "table",
-    "desk",
-    "counter",
-    "nightstand",
-    "dresser",
-    "tv stand",
-    "coffee table",
-    "side table",
-)
 
 
 def choose_episode(

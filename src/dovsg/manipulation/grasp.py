@@ -84,18 +84,26 @@ def footprint(
     return centre, minor, np.array([a.max() - a.min(), b.max() - b.min()])
 
 
+def _target_shape(
+    points: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float, float, float]:
+    """The points' footprint centre and minor axis, bottom and top z, height and
+    (narrow-side) width, after checking them: what every grasp rule reads."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) < 3 or not np.isfinite(pts).all():
+        raise GraspError(f"need >= 3 finite target points for a grasp, got {len(pts)}")
+    centre, minor, ext = footprint(pts)
+    z_lo, z_hi = float(pts[:, 2].min()), float(pts[:, 2].max())
+    return centre, minor, z_lo, z_hi, z_hi - z_lo, float(ext[1])
+
+
 def heuristic_grasps(
     points: NDArray[np.float64], cfg: ManipulationConfig | None = None
 ) -> list[GraspCandidate]:
     """The heuristic grasp and its finger-swapped twin (the same grasp turned 180 degrees
     about the approach axis; which one the wrist prefers is decided by :func:`rank_grasps`)."""
     cfg = cfg or ManipulationConfig()
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(pts) < 3 or not np.isfinite(pts).all():
-        raise GraspError(f"need >= 3 finite target points for a grasp, got {len(pts)}")
-    centre, minor, ext = footprint(pts)
-    z_lo, z_hi = float(pts[:, 2].min()), float(pts[:, 2].max())
-    height, width = z_hi - z_lo, float(ext[1])
+    centre, minor, z_lo, z_hi, height, width = _target_shape(points)
     out: list[GraspCandidate] = []
     if height > cfg.side_grasp_aspect * width:
         horiz = np.array([centre[0], centre[1], 0.0])
@@ -132,12 +140,7 @@ def alternative_grasps(
       enough for the finger pads to clear its support.
     """
     cfg = cfg or ManipulationConfig()
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(pts) < 3 or not np.isfinite(pts).all():
-        raise GraspError(f"need >= 3 finite target points for a grasp, got {len(pts)}")
-    centre, minor, ext = footprint(pts)
-    z_lo, z_hi = float(pts[:, 2].min()), float(pts[:, 2].max())
-    height, width = z_hi - z_lo, float(ext[1])
+    centre, minor, z_lo, z_hi, height, width = _target_shape(points)
     side_rule = height > cfg.side_grasp_aspect * width
     mid = np.array([centre[0], centre[1], (z_lo + z_hi) / 2])
     out: list[GraspCandidate] = []
