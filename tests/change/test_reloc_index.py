@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from dovsg import fixtures
+from dovsg.change.observations import RELOC_EXTRA, relocaliser_for
 from dovsg.change.reloc_index import extend_database
-from dovsg.change.update import RELOC_EXTRA, relocaliser_for, update_memory
+from dovsg.change.update import update_memory
 from dovsg.config import Config
 from dovsg.memory import Keyframe, load_memory, save_memory
 from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase, RelocResult

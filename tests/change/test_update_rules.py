@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.change.detect import MOVED, REMOVED, Change
-from dovsg.change.update import absorb_resighted, carry_parts
+from dovsg.change.update_rules import absorb_resighted, carry_parts
 from dovsg.config import Config
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.graph.scene_graph import Node, SceneGraph
@@ -76,7 +76,7 @@ def test_resighted_object_folds_into_the_same_kind_not_another() -> None:
 
 
 def test_stored_objects_merged_by_the_mapper_come_back() -> None:
-    from dovsg.change.update import restore_merged
+    from dovsg.change.update_rules import restore_merged
 
     spoon = _obj("o1", "spoon", _box((0.5, 0.5, 0.75), (0.6, 0.52, 0.77)))
     table = _obj("o2", "table", _box((0, 0, 0.7), (1, 1, 0.72)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.change.removal import RemovalOutcome
-from dovsg.change.update import (
+from dovsg.change.update_rules import (
     join_partly_moved,
     merge_new_duplicates,
     observed_in_place_shares,

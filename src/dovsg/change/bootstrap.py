@@ -22,7 +22,7 @@ def init_memory(
     The mapped frames become the keyframes; their relocalisation database is stored as the
     ``reloc`` extra so that updates need not rebuild it. Returns (version, mapping summary).
     """
-    from dovsg.change.update import RELOC_EXTRA
+    from dovsg.change.observations import RELOC_EXTRA
     from dovsg.graph import build_graph
     from dovsg.mapping.run import build_perception, load_frames, map_frames
     from dovsg.memory import save_memory

@@ -7,7 +7,9 @@ set -> local scene-graph update -> a new memory version holding the new views as
 the change report.
 
 :func:`update_objects` is the pure part (posed views + a perception callable in, new map and
-change list out); :func:`update_memory` adds the store and relocalisation around it.
+change list out); :func:`update_memory` adds the store and relocalisation around it. The object
+rules it applies live in :mod:`dovsg.change.update_rules`; reading and relocalising the
+observation folders in :mod:`dovsg.change.observations`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -23,39 +25,53 @@ from typing import Any
 import numpy as np
 
 from dovsg.change.detect import (
-    MOVED,
-    REMOVED,
     Change,
     detect_changes,
     promote_contents,
     reidentify,
     rename,
-    same_kind,
 )
-from dovsg.change.detect import _cos as feature_cosine
+from dovsg.change.observations import (
+    RELOC_EXTRA,
+    FramePerception,
+    Observation,
+    _base_of,
+    observation_folders,
+    read_observations,
+    reloc_summary,
+    relocalise_observations,
+    relocaliser_for,
+    stop_reloc_config,
+)
 from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
     RemovalThresholds,
     remove_obsolete,
-    seen_empty_before,
 )
 from dovsg.change.report import change_report
-from dovsg.config import ChangeConfig, Config
-from dovsg.errors import DatasetError, DovsgError
-from dovsg.geometry.voxels import sorted_lookup
+from dovsg.change.update_rules import (
+    _extent,
+    absorb_duplicate,
+    absorb_resighted,
+    carry_parts,
+    drop_old_place,
+    join_partly_moved,
+    merge_new_duplicates,
+    observed_in_place_shares,
+    restore_merged,
+    seen_empty_shares,
+    split_local,
+)
+from dovsg.config import Config
+from dovsg.errors import DovsgError
 from dovsg.graph import changed_object_ids, update_graph
 from dovsg.graph.scene_graph import SceneGraph
-from dovsg.mapping.fusion import absorb
 from dovsg.mapping.mapper import Mapper
 from dovsg.mapping.objects import MapObject, ObjectMap
-from dovsg.perception.base import Detection
 from dovsg.types import RGBDFrame
 
 log = logging.getLogger(__name__)
-
-FramePerception = Callable[[RGBDFrame], list[Detection]]
-RELOC_EXTRA = "reloc"
 
 
 class UpdateRefused(DovsgError):
@@ -209,456 +225,6 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
-
-
-def seen_empty_shares(
-    objects: ObjectMap, ids: Sequence[str], keyframes: Sequence[RGBDFrame], th: RemovalThresholds
-) -> dict[str, float]:
-    """Share of each object's voxels that some stored view saw through (one backwards pass
-    over the keyframes for all of them)."""
-    ids = [c for c in ids if c in objects and len(objects[c].voxels)]
-    if not ids:
-        return {}
-    vox = [objects[c].voxels for c in ids]
-    seen = seen_empty_before(
-        np.concatenate([v.centres() for v in vox]),
-        np.concatenate([v.colours for v in vox]),
-        keyframes,
-        th,
-    )
-    starts = np.cumsum([0] + [len(v) for v in vox])
-    return {c: float(seen[starts[k] : starts[k + 1]].mean()) for k, c in enumerate(ids)}
-
-
-def observed_in_place_shares(
-    objects: Sequence[MapObject], views: Sequence[RGBDFrame], tolerance_m: float
-) -> dict[str, float]:
-    """Share of each object's voxels whose surface some view measures where it is (inside
-    the image, valid depth within ``tolerance_m`` of the voxel's): such an object is still
-    there, whether or not a detection associated with it."""
-    from dovsg.geometry.camera import project
-
-    if not objects:
-        return {}
-    centres = np.concatenate([o.voxels.centres() for o in objects])
-    hit = np.zeros(len(centres), dtype=bool)
-    for v in views:
-        if v.pose is None:
-            continue
-        uv, z, inside = project(centres, v.intrinsics, v.pose)
-        idx = np.flatnonzero(inside)
-        u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, v.intrinsics.width - 1)
-        w = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, v.intrinsics.height - 1)
-        d = np.asarray(v.depth, dtype=np.float64)[w, u]
-        ok = (d > 0) & (np.abs(d - z[idx]) <= tolerance_m) & ~v.excluded_mask[w, u]
-        hit[idx[ok]] = True
-    starts = np.cumsum([0] + [len(o.voxels) for o in objects])
-    return {
-        o.id: float(hit[starts[k] : starts[k + 1]].mean()) if len(o.voxels) else 0.0
-        for k, o in enumerate(objects)
-    }
-
-
-def join_partly_moved(
-    new_map: ObjectMap,
-    old: ObjectMap,
-    candidates: Sequence[str],
-    removal: RemovalOutcome,
-    cfg: Config,
-) -> list[str]:
-    """New objects folded into a surviving object of their kind that lost part of its voxels
-    (ours); returns the folded ids.
-
-    A drawer pulled open leaves its old front seen through, but less than the half that
-    deletes the object (its body and sides stay); the front detected 0.3 m out fails
-    association and would be reported ``appeared`` beside a drawer ``moved`` by its loss.
-    It is that drawer: a candidate within ``change.partial_move_reach_m`` of the box of a
-    stored object that lost at least ``change.moved_removed_fraction`` of its voxels, with
-    the same kind (label and visual features), joins it.
-    """
-    c = cfg.change
-    partly = [
-        new_map[o.id]
-        for o in old
-        if o.id in new_map
-        and o.id not in removal.deleted
-        and removal.voxels_removed.get(o.id, 0) >= c.moved_removed_fraction * max(len(o.voxels), 1)
-    ]
-    folded = []
-    for cid in candidates:
-        new = new_map[cid]
-        if not len(new.voxels):
-            continue
-        centre = new.centroid()
-        best, best_score = None, -np.inf
-        for o in partly:
-            lo, hi = o.voxels.bounds()
-            if np.any(centre < lo - c.partial_move_reach_m) or np.any(
-                centre > hi + c.partial_move_reach_m
-            ):
-                continue
-            score = same_kind(o, new, c)
-            if score is not None and o.label == new.label and score > best_score:
-                best, best_score = o, score
-        if best is not None:
-            absorb(best, new_map.remove(cid))
-            folded.append(cid)
-    return folded
-
-
-def restore_merged(new_map: ObjectMap, old_ids: set[str], survivors: ObjectMap) -> list[str]:
-    """Put back stored objects the mapper's clean-up merged away (ours); returns their ids.
-
-    An update deletes a stored object only on evidence (its voxels seen through, or its
-    re-identification elsewhere). The mapper's final merge also joins two *stored* objects
-    (a duplicate cereal box, a spoon into its table) that the new views did not change: that
-    is a mapping decision, not a scene change, and it would be reported as a removal. The
-    object returns as it left the removal step; its voxels leave the object that took them.
-    """
-    back = []
-    for oid in sorted(old_ids):
-        if oid in new_map or oid not in survivors:
-            continue
-        obj = survivors[oid]
-        for other in list(new_map):
-            taken = other.voxels.has_neighbour(obj.voxels, 0) if len(other.voxels) else None
-            if taken is None or not taken.any():
-                continue
-            if taken.all():  # nothing else in it: a new object made of the stored one's voxels
-                if other.id not in old_ids:
-                    new_map.remove(other.id)
-                continue
-            other.voxels = other.voxels.select(~taken)
-        new_map.add(replace(obj, label_votes=dict(obj.label_votes), meta=dict(obj.meta)))
-        back.append(oid)
-    return back
-
-
-def _extent(obj: MapObject) -> float:
-    lo, hi = obj.voxels.bounds()
-    return float(np.max(hi - lo)) if len(obj.voxels) else 0.0
-
-
-def split_local(
-    objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config
-) -> tuple[ObjectMap, ObjectMap]:
-    """(copies of the objects whose box meets the box of the views' points, the others).
-
-    The views' points are their valid depth up to ``scan.depth_max_m``, padded by
-    ``change.local_margin_m``: a detection lifted from them can only associate with or
-    merge into an object overlapping that box. Both maps continue ``objects``' id counter.
-    """
-    from dovsg.geometry.camera import backproject
-
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for v in views:
-        depth = np.where((v.depth > 0) & (v.depth <= cfg.scan.depth_max_m), v.depth, 0)
-        pts, _ = backproject(depth, v.intrinsics, pose=v.pose)
-        if len(pts):
-            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
-    lo, hi = lo - cfg.change.local_margin_m, hi + cfg.change.local_margin_m
-    local = ObjectMap(next_index=objects.next_index)
-    far = ObjectMap(next_index=objects.next_index)
-    for o in objects:
-        if len(o.voxels):
-            olo, ohi = o.voxels.bounds()
-            if np.all(olo <= hi) and np.all(ohi >= lo):
-                local.add(replace(o, label_votes=dict(o.label_votes), meta=dict(o.meta)))
-                continue
-        far.add(o)
-    return local, far
-
-
-def same_label_kind(a: MapObject, b: MapObject, cfg: ChangeConfig) -> bool:
-    """The same label, or labels whose text features agree (``reid_text_min``: a tangerine
-    the scan labelled orange)."""
-    if a.label == b.label:
-        return True
-    t = feature_cosine(a.text_feature, b.text_feature)
-    return t is not None and t >= cfg.reid_text_min
-
-
-def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
-    """Fold a new object into an existing one of the same label it overlaps (ours).
-
-    The robot's views come from other heights and angles than the scan's, so a re-observed
-    object sometimes fails association and starts a duplicate; one that lies on (within
-    ``change.duplicate_radius_vox`` of) an existing same-label object's voxels is that object.
-    Labels of one kind count as the same (:func:`same_label_kind`); any label does when the
-    new object lies mostly (``change.in_place_fold_share``) on a small stored object that is
-    still there: two objects cannot fill one place, it is the same one under another label (a
-    tangerine the scan labelled orange; the two names' text cosine is 0.4).
-    """
-    new = objects[oid]
-    lo, hi = new.voxels.bounds()
-    c = cfg.change
-    pad = c.duplicate_radius_vox * new.voxels.size
-    best, best_share = None, c.duplicate_overlap
-    for other in objects:
-        if other.id not in existing or not len(other.voxels):
-            continue
-        kind = same_label_kind(other, new, c)
-        small = other.is_part == new.is_part and _extent(other) <= c.reid_unseen_max_extent_m
-        if not kind and not small:
-            continue
-        olo, ohi = other.voxels.bounds()
-        if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
-            continue
-        share = float(new.voxels.has_neighbour(other.voxels, c.duplicate_radius_vox).mean())
-        if not kind and share < c.in_place_fold_share:
-            continue
-        if share >= best_share:
-            best, best_share = other, share
-    if best is None:
-        return False
-    absorb(best, objects.remove(oid))
-    return True
-
-
-def merge_new_duplicates(objects: ObjectMap, created: Sequence[str], cfg: Config) -> list[str]:
-    """Fold each new object into a larger new one of the same label it overlaps (ours).
-
-    :func:`absorb_duplicate` only tests stored objects; two pieces of one new object (the
-    crate seen whole in one view and as a mask-jittered edge in another, each one detection)
-    would both be reported ``appeared``. Smallest first, by the same reach and share test.
-    Returns the created ids still in the map.
-    """
-    radius, need = cfg.change.duplicate_radius_vox, cfg.change.duplicate_overlap
-    order = sorted(created, key=lambda c: len(objects[c].voxels))
-    for k, cid in enumerate(order):
-        new = objects[cid]
-        if not len(new.voxels):
-            continue
-        lo, hi = new.voxels.bounds()
-        pad = radius * new.voxels.size
-        best, best_share = None, need
-        for other_id in order[k + 1 :]:
-            if other_id not in objects:
-                continue
-            other = objects[other_id]
-            if other.label != new.label or not len(other.voxels):
-                continue
-            olo, ohi = other.voxels.bounds()
-            if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
-                continue
-            share = float(new.voxels.has_neighbour(other.voxels, radius).mean())
-            if share >= best_share:
-                best, best_share = other, share
-        if best is not None:
-            absorb(best, objects.remove(cid))
-    return [c for c in created if c in objects]
-
-
-def absorb_resighted(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
-    """Fold a new object into an existing one of the same kind whose box holds most of it (ours).
-
-    A big object seen from a side the scan never saw (the back of a fridge, under another
-    label name) fails association; with its voxels mostly inside the old object's box it is
-    that object seen again, not a second one that would then be re-identified as ``moved``.
-    """
-    new = objects[oid]
-    if not len(new.voxels):
-        return False
-    pts = new.voxels.centres()
-    margin = cfg.change.resight_box_margin_m
-    best, best_share = None, cfg.change.resight_box_share
-    for other in objects:
-        if other.id not in existing or not len(other.voxels):
-            continue
-        if same_kind(other, new, replace(cfg.change, reid_visual_min=-1.0)) is None:
-            continue
-        lo, hi = other.voxels.bounds()
-        share = float(np.all((pts >= lo - margin) & (pts <= hi + margin), axis=1).mean())
-        if share >= best_share:
-            best, best_share = other, share
-    if best is None:
-        return False
-    absorb(best, objects.remove(oid))
-    return True
-
-
-def carry_parts(
-    changes: list[Change], objects: ObjectMap, old: ObjectMap, graph: SceneGraph
-) -> list[Change]:
-    """A part reported removed whose owner moved moved with it (ours: a drawer's handle).
-
-    The handle's old voxels are seen through when the drawer opens, but the handle is too
-    small to be re-detected reliably; it keeps its id and follows its owner's translation
-    (the owner's centroid shift, an estimate: only the owner's observed side is kept).
-    """
-    moved = {c.object: c for c in changes if c.kind == MOVED}
-    out = []
-    for c in changes:
-        edge = graph.edges.get(c.object)
-        owner = moved.get(edge.parent) if edge is not None else None
-        part = old.objects.get(c.object)
-        if (
-            c.kind != REMOVED
-            or part is None
-            or not part.is_part
-            or owner is None
-            or edge is None
-            or edge.relation.value != "belong"
-            or c.object in objects
-            or owner.old_centroid is None
-            or owner.new_centroid is None
-        ):
-            out.append(c)
-            continue
-        move = np.eye(4)
-        move[:3, 3] = np.subtract(owner.new_centroid, owner.old_centroid)
-        carried = replace(part, voxels=part.voxels.transformed(move), meta=dict(part.meta))
-        objects.add(carried)
-        out.append(
-            replace(
-                c,
-                kind=MOVED,
-                new_centroid=carried.centroid().tolist(),
-                evidence={**c.evidence, "carried_by": owner.object},
-            )
-        )
-    return out
-
-
-def drop_old_place(new_map: ObjectMap, old: ObjectMap, change: Change) -> Change:
-    """A moved object keeps only the voxels this update observed (ours: the rest of it is at
-    the old place, hidden from the new views, so removal could not see through it)."""
-    if change.kind != MOVED or change.object not in old or change.object not in new_map:
-        return change
-    a, b = old[change.object].voxels, new_map[change.object].voxels
-    found, idx = sorted_lookup(a.keys, b.keys)
-    fresh = ~found | (b.counts > a.counts[idx])
-    if not fresh.any() or fresh.all():
-        return change
-    obj = new_map[change.object]
-    obj.voxels = b.select(fresh)
-    evidence = {**change.evidence, "old_voxels_dropped": int((~fresh).sum())}
-    return replace(change, new_centroid=obj.centroid().tolist(), evidence=evidence)
-
-
-# ---- observation folders ----------------------------------------------------------------
-def observation_folders(obs_dir: str | Path) -> list[Path]:
-    """``obs_dir`` itself when it is a scan folder, else its scan sub-folders (sorted)."""
-    root = Path(obs_dir)
-    if (root / "scan.json").is_file():
-        return [root]
-    if not root.is_dir():
-        raise DatasetError(root, "no such observation folder")
-    subs = sorted(p for p in root.iterdir() if (p / "scan.json").is_file())
-    if not subs:
-        raise DatasetError(root, "neither an observation folder (scan.json) nor a folder of them")
-    return subs
-
-
-@dataclass
-class Observation:
-    """One stop's views (poses stripped: they come from relocalisation) and its perception."""
-
-    folder: Path
-    views: list[RGBDFrame]
-    perceive: FramePerception | None
-
-
-def read_observations(
-    obs_dir: str | Path, cfg: Config, perception: str | None = "oracle"
-) -> list[Observation]:
-    from dovsg.io import open_dataset
-    from dovsg.mapping.run import build_perception
-
-    out = []
-    for folder in observation_folders(obs_dir):
-        reader = open_dataset(folder)
-        views = [reader.frame(i).with_pose(None) for i in range(len(reader))]
-        if not views:
-            raise DatasetError(folder, "the observation holds no views")
-        perceive = None if perception is None else build_perception(perception, reader, cfg)
-        out.append(Observation(folder, views, perceive))
-    return out
-
-
-def relocalise_observations(
-    observations: Sequence[Observation], relocaliser: Any
-) -> tuple[list[RGBDFrame], list[dict[str, Any]], str | None]:
-    """Posed views of every observation, the relocalisation summaries, and the first failure."""
-    posed: list[RGBDFrame] = []
-    summaries = []
-    failure = None
-    for obs in observations:
-        res = relocaliser.relocalise(obs.views)
-        summary = {"observation": obs.folder.name, **res.to_dict()}
-        summaries.append(summary)
-        if not res.ok:
-            failure = failure or (
-                f"{obs.folder}: relocalisation failed ({res.failure.reason.value}: "
-                f"{res.failure.message})"
-            )
-            continue
-        posed += [v.with_pose(p) for v, p in zip(obs.views, res.camera_poses, strict=True)]
-    return posed, summaries, failure
-
-
-def reloc_summary(summaries: list[dict[str, Any]]) -> dict[str, Any]:
-    """The change report's ``relocalisation`` entry: ok, worst fitness/rmse, per observation."""
-    ok = all(s.get("ok") for s in summaries)
-    fit = [s["fitness"] for s in summaries if "fitness" in s]
-    rmse = [s["rmse"] for s in summaries if "rmse" in s]
-    return {
-        "ok": ok,
-        "fitness": min(fit) if fit else None,
-        "rmse": max(rmse) if rmse else None,
-        "observations": summaries,
-    }
-
-
-# ---- the memory -------------------------------------------------------------------------
-def reloc_parts(extras: dict[str, Any]) -> list[str]:
-    """Names of the per-update index parts (``reloc.<version>``), in version order."""
-    pre = RELOC_EXTRA + "."
-    names = [k for k in extras if k.startswith(pre) and k[len(pre) :].isdigit()]
-    return sorted(names, key=lambda k: int(k[len(pre) :]))
-
-
-def relocaliser_for(snapshot: Any, cfg: Config) -> Any:
-    """The stored keyframe database, with every update's part appended (built from the
-    keyframes when the memory has none)."""
-    from dovsg.slam.reloc import FeatureRelocaliser, KeyframeDatabase
-
-    extra = snapshot.extras.get(RELOC_EXTRA)
-    if extra is None and not snapshot.keyframes:
-        return NoKeyframes()
-    if extra is not None:
-        # the memory loads extras read-only: the database can view them without a copy
-        db = KeyframeDatabase.from_arrays(*extra, copy=False)
-        parts = [
-            KeyframeDatabase.from_arrays(*snapshot.extras[k], copy=False)
-            for k in reloc_parts(snapshot.extras)
-        ]
-        db = concat_databases(db, parts)
-    else:
-        frames = [k.to_frame(i) for i, k in enumerate(snapshot.keyframes)]
-        db = KeyframeDatabase.build(frames, cfg.reloc)
-    return FeatureRelocaliser(db, stop_reloc_config(cfg))
-
-
-def stop_reloc_config(cfg: Config) -> Any:
-    """``cfg.reloc`` with the update's ICP fitness threshold (``change.reloc_min_icp_fitness``)."""
-    return replace(cfg.reloc, min_icp_fitness=cfg.change.reloc_min_icp_fitness)
-
-
-def _base_of(db: Any, n: int) -> Any:
-    """``db`` itself (built from all ``n`` stored keyframes), checked."""
-    if len(db) != n:
-        raise DovsgError(f"relocalisation index holds {len(db)} keyframes, the memory {n}")
-    return db
-
-
-class NoKeyframes:
-    """The relocaliser of a memory without keyframes: every observation is refused."""
-
-    def relocalise(self, views: Sequence[RGBDFrame], prior: Any = None) -> Any:
-        from dovsg.slam.reloc import FailureReason, RelocResult
-
-        return RelocResult.failed(FailureReason.EMPTY_MEMORY, "the memory holds no keyframes")
 
 
 @dataclass

@@ -63,12 +63,8 @@ def run_change_bench(
 ) -> dict[str, Any]:
     """``keyframe_stride``: map every n-th scan frame (default ``scan.keyframe_stride``)."""
     from dovsg.change.bootstrap import init_memory
-    from dovsg.change.update import (
-        UpdateRefused,
-        plan_update,
-        read_observations,
-        relocaliser_for,
-    )
+    from dovsg.change.observations import read_observations, relocaliser_for
+    from dovsg.change.update import UpdateRefused, plan_update
     from dovsg.io import open_dataset
     from dovsg.memory import load_memory
     from dovsg.sim.scan import scan_room

@@ -74,13 +74,9 @@ def run_update_bench(
     max_changes: int = 4,
 ) -> dict[str, Any]:
     from dovsg.change.bootstrap import init_memory
+    from dovsg.change.observations import read_observations, relocaliser_for
     from dovsg.change.reloc_index import extend_database
-    from dovsg.change.update import (
-        UpdateRefused,
-        plan_update,
-        read_observations,
-        relocaliser_for,
-    )
+    from dovsg.change.update import UpdateRefused, plan_update
     from dovsg.graph import build_graph
     from dovsg.io import open_dataset
     from dovsg.mapping.run import build_perception, load_frames, map_frames

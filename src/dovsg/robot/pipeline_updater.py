@@ -161,7 +161,7 @@ class RelocaliseOnly:
     """Relocalise every observation against ``store``; the memory never changes."""
 
     def __init__(self, store: str | Path, cfg: Config) -> None:
-        from dovsg.change.update import relocaliser_for
+        from dovsg.change.observations import relocaliser_for
         from dovsg.memory import MemoryStore
 
         self.relocaliser = relocaliser_for(MemoryStore(store).load(), cfg)

@@ -85,7 +85,7 @@ def memory_bytes(objects: Iterable[MapObject], graph: SceneGraph) -> int:
 
 
 def load_state(memory: Path, cfg: Config, *, keyframes: bool) -> MapState:
-    from dovsg.change.update import relocaliser_for
+    from dovsg.change.observations import relocaliser_for
     from dovsg.memory import load_memory
 
     snap = load_memory(memory, 1, keyframes=keyframes)

@@ -69,7 +69,8 @@ class LocalUpdater:
         return info
 
     def __call__(self, memory: Any, observation: Any) -> Any:
-        from dovsg.change.update import UpdateRefused, plan_update, read_observations
+        from dovsg.change.observations import read_observations
+        from dovsg.change.update import UpdateRefused, plan_update
         from dovsg.robot.memory_link import Memory, MemoryUpdate
 
         t0 = time.perf_counter()
