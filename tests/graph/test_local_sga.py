@@ -110,3 +110,29 @@ def test_relations_bench_reads_local_sga_of_a_changes_result(tmp_path) -> None:
     path.write_text("{}")
     with pytest.raises(DatasetError, match="local SGA"):
         local_sga_of_changes(path)
+
+
+def test_bench_scoring_treats_a_changed_instance_with_no_new_voxels_as_unobserved() -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from dovsg.eval.change_bench import score_sga
+    from dovsg.geometry.voxels import VoxelSet
+
+    def box(x: float, z: float) -> VoxelSet:
+        g = np.stack(np.meshgrid(*[np.arange(0, 0.1, 0.02)] * 3), -1).reshape(-1, 3)
+        return VoxelSet.from_points(g + np.array([x, 0.0, z]), size=0.02)
+
+    scan = {"table": box(0.0, 0.6), "tray": box(0.3, 0.7), "cup": box(0.0, 0.7)}
+    objects = [
+        SimpleNamespace(id="o1", voxels=scan["table"]),
+        SimpleNamespace(id="o3", voxels=scan["tray"]),
+    ]
+    pred = _graph({"o1": ("floor", ON), "o3": ("o1", ON)})
+    # the moved cup left its scan place and the stop's views saw none of it
+    unseen = score_sga(pred, objects, scan, {}, BEFORE, AFTER, ["cup"])
+    assert (unseen.score, unseen.unobserved) == (1, ["cup"])
+    # seen at its new place but not in the map: a failure
+    seen = score_sga(pred, objects, scan, {"cup": box(0.3, 0.8)}, BEFORE, AFTER, ["cup"])
+    assert seen.score == 0 and seen.errors == [{"instance": "cup", "error": "not mapped"}]

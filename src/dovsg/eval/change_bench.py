@@ -173,11 +173,15 @@ def score_sga(
 ) -> SgaTrial:
     """Local SGA of one updated graph. Map objects are matched against the scene after the
     change: unchanged instances keep their scan voxels, changed ones have only what the
-    stop's views saw of them (their old voxels are gone)."""
+    stop's views saw of them (their old voxels are gone). A changed instance the views did
+    not see at all has no voxels to match, so it is listed as unobserved, not failed: the
+    score judges what the new observation showed."""
     truth = {n: v for n, v in scan_truth.items() if n not in set(changed)}
     for name, vs in new_truth.items():
         truth[name] = vs if name not in truth else truth[name].union(vs)
-    return local_sga(graph, match_objects(objects, truth), before, after, changed)
+    return local_sga(
+        graph, match_objects(objects, truth), before, after, changed, observed=truth.keys()
+    )
 
 
 def _read_json(path: Path) -> Any:
