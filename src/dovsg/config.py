@@ -341,6 +341,15 @@ class GraphConfig:
     query_link_min_ratio: float = param(
         0.9, "ours", "'A on B': a B candidate must score this share of the best B to count"
     )
+    base_trim_voxels: int = param(
+        8,
+        "ours: issue 7 change bench",
+        "an object's bottom ignores up to this many lowest voxels (a mask bleeding onto the "
+        "board it rests on puts a few voxels below it)",
+    )
+    base_trim_share: float = param(
+        0.03, "ours: issue 7 change bench", "... and at most this share of its voxels"
+    )
 
 
 @dataclass

@@ -209,3 +209,32 @@ def test_fruit_heaped_a_little_above_the_rim_is_still_inside() -> None:
             ]
         )
         assert (g.parent("f"), g.edges["f"].relation) == ("b", rel)
+
+
+def test_a_few_stray_voxels_below_an_object_do_not_put_it_on_the_floor() -> None:
+    # a shelf whose bottom board is 5 cm above the floor, seen as its side panels and board
+    v = 0.01
+    side = box_voxels((0.0, 0.0, 0.0), (0.02, 0.3, 0.6), v, surface=True)
+    board = box_voxels((0.0, 0.0, 0.03), (0.4, 0.3, 0.05), v)
+    shelf = side.union(board)
+    fruit = box_voxels((0.1, 0.1, 0.05), (0.3, 0.15, 0.09), v, surface=True)
+    # a mask bleeding onto the board's front face gives the fruit 4 voxels down to the floor
+    stray = box_voxels((0.15, 0.1, 0.0), (0.16, 0.11, 0.04), v)
+    bled = fruit.union(stray)
+    objs = [MapObject("shelf", "shelf", shelf), MapObject("fruit", "banana", bled)]
+    g = build_graph(objs)
+    assert (g.parent("fruit"), g.edges["fruit"].rule) == ("shelf", RULE_SUPPORT)
+    assert g.nodes["fruit"].base_z == pytest.approx(0.05)
+    assert g.nodes["fruit"].bbox_min is not None and g.nodes["fruit"].bbox_min[2] == pytest.approx(
+        0.0
+    )
+    # without the trim the strays reach the shelf's own row and the fruit lands on the floor
+    cfg = Config()
+    cfg.graph.base_trim_voxels = 0
+    assert build_graph(objs, cfg).parent("fruit") == FLOOR_ID
+    # the trim is a handful of voxels: a real part of the object (a 4 x 4 voxel foot) still counts
+    foot = box_voxels((0.15, 0.1, 0.0), (0.19, 0.14, 0.04), v)
+    g2 = build_graph(
+        [MapObject("shelf", "shelf", shelf), MapObject("f", "banana", fruit.union(foot))]
+    )
+    assert g2.parent("f") == FLOOR_ID and g2.nodes["f"].base_z == pytest.approx(0.0)

@@ -20,7 +20,9 @@ def test_json_round_trip_matches_formats_md(graph: SceneGraph) -> None:
     assert doc["schema"] == "dovsg.scene_graph" and doc["version"] == 1
     assert doc["nodes"][0] == {"id": "floor", "label": "floor"}
     mug = next(n for n in doc["nodes"] if n["id"] == "mug")
-    assert set(mug) == {"id", "label", "centroid", "bbox_min", "bbox_max", "is_part"}
+    # formats.md's keys, plus base_z (documented in docs/format.md): no stray voxels here
+    assert set(mug) == {"id", "label", "centroid", "bbox_min", "bbox_max", "is_part", "base_z"}
+    assert mug["base_z"] == pytest.approx(mug["bbox_min"][2])
     edge = next(e for e in doc["edges"] if e["child"] == "mug")
     assert edge == {
         "child": "mug",

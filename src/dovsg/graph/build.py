@@ -54,7 +54,13 @@ def _configs(cfg: Config | None) -> tuple[GraphConfig, ClassesConfig]:
 def object_node(obj: MapObject, info: ObjectInfo) -> Node:
     c = obj.centroid()
     return Node(
-        obj.id, obj.label, (float(c[0]), float(c[1]), float(c[2])), info.lo, info.hi, info.is_part
+        obj.id,
+        obj.label,
+        (float(c[0]), float(c[1]), float(c[2])),
+        info.lo,
+        info.hi,
+        info.is_part,
+        info.base,
     )
 
 
@@ -76,7 +82,7 @@ def build_graph(objects: Objects, cfg: Config | None = None, version: int = 0) -
 
 def _node_info(node: Node, obj: MapObject, gcfg: GraphConfig, classes: ClassesConfig) -> ObjectInfo:
     """An unchanged object's info from its graph node (no voxel read)."""
-    if node.bbox_min is None or node.bbox_max is None:
+    if node.bbox_min is None or node.bbox_max is None or node.base_z is None:
         return object_info(obj, classes, gcfg)
     part, leaf, cont = classify(obj.label, obj.is_part, classes, gcfg)
     return ObjectInfo(
@@ -89,6 +95,7 @@ def _node_info(node: Node, obj: MapObject, gcfg: GraphConfig, classes: ClassesCo
         node.bbox_max,
         len(obj.voxels),
         float(obj.voxels.size),
+        node.base_z,
     )
 
 

@@ -21,8 +21,11 @@ For an object X the parent edge is chosen in this order:
 4. **on** the floor when X's bottom is below ``floor_height_m``; otherwise the floor with rule
    ``unsupported`` (nothing holds it up: a detection floating in the air, or a wall object).
 
+An object's "bottom" and "row" are its *base* (:func:`robust_base`): the lowest voxels but a
+few strays that a bleeding mask adds below it.
+
 Why the result is always a tree: every candidate parent of a non-leaf-part object must rank
-strictly below it in the total order ``(lowest voxel row, -box volume, -voxel count, id)`` (a
+strictly below it in the total order ``(base voxel row, -box volume, -voxel count, id)`` (a
 supporter is lower, a container holds the object so it starts no higher and its box is bigger);
 a non-leaf part may also belong to a larger owner that starts above it (a counter mapped as its
 top slab), and an owner is then placed against its *cluster* rank (the lowest of it and its
@@ -42,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import ClassesConfig, GraphConfig
+from dovsg.geometry.voxels import unpack
 from dovsg.graph.shapes import ObjectShape, dilate_cells, in_sorted, shape_from_voxel_keys
 from dovsg.mapping.objects import MapObject
 from dovsg.types import FLOOR_ID, Edge, Relation
@@ -68,6 +72,7 @@ class ObjectInfo:
     hi: tuple[float, float, float]
     n_voxels: int
     voxel: float
+    base: float  # bottom face height without a few stray low voxels (see robust_base)
 
     @property
     def box_cells(self) -> int:
@@ -80,7 +85,7 @@ class ObjectInfo:
         # ties of the lowest row go to the larger box, not the larger voxel count: a mapped
         # cabinet door and the cabinet both reach the floor row, and the door (the whole front)
         # can hold more voxels than the partly hidden body that owns it
-        row = int(np.floor(self.lo[2] / self.voxel + 0.5))
+        row = int(np.floor(self.base / self.voxel + 0.5))
         return (row, -self.box_cells, -self.n_voxels, self.id)
 
 
@@ -93,6 +98,23 @@ def classify(
     leaf = is_part and name in {p.lower() for p in graph.leaf_parts}
     container = name in {c.lower() for c in classes.containers}
     return is_part, leaf, container
+
+
+def robust_base(keys: NDArray[np.int64], voxel: float, graph: GraphConfig) -> float:
+    """Bottom face height of an object, ignoring its ``base_trim_voxels`` lowest voxels (at most
+    ``base_trim_share`` of them).
+
+    A mask that bleeds a few pixels onto the face of the board an object rests on gives the
+    object a handful of voxels centimetres below its real bottom (a banana on a shelf's bottom
+    board then reaches the floor's voxel row, so the board no longer lies below it and the
+    banana lands "on the floor"). A chair's leg or a cabinet's plinth holds far more voxels per
+    row than the trim, so real bottoms stay where they are.
+    """
+    n = int(keys.shape[0])
+    rows = unpack(keys)[:, 2]
+    k = min(int(graph.base_trim_share * n), graph.base_trim_voxels, n - 1)
+    row = int(np.partition(rows, k)[k]) if k > 0 else int(rows.min())
+    return row * voxel
 
 
 def object_info(obj: MapObject, classes: ClassesConfig, graph: GraphConfig) -> ObjectInfo:
@@ -108,6 +130,7 @@ def object_info(obj: MapObject, classes: ClassesConfig, graph: GraphConfig) -> O
         (float(hi[0]), float(hi[1]), float(hi[2])),
         len(obj.voxels),
         float(obj.voxels.size),
+        robust_base(obj.voxels.keys, float(obj.voxels.size), graph),
     )
 
 
@@ -256,7 +279,7 @@ class RelationRules:
         supporter = self._supporter(oid)
         if supporter is not None:
             return Edge(oid, supporter, Relation.ON, RULE_SUPPORT, version)
-        rule = RULE_FLOOR if info.lo[2] < self.cfg.floor_height_m else RULE_UNSUPPORTED
+        rule = RULE_FLOOR if info.base < self.cfg.floor_height_m else RULE_UNSUPPORTED
         return Edge(oid, FLOOR_ID, Relation.ON, rule, version)
 
     def _container(self, oid: str, containers: set[str]) -> str | None:
@@ -268,7 +291,7 @@ class RelationRules:
             if cid not in containers or not c.rank < self.placement_rank(oid):
                 continue
             # resting on the container's top is "on" it, not in it (a phone on a TV stand)
-            if info.lo[2] >= c.hi[2] - self.cfg.support_contact_tol_m - _EPS:
+            if info.base >= c.hi[2] - self.cfg.support_contact_tol_m - _EPS:
                 continue
             if not self._is_open(c) and not self._covered_from_above(oid, cid):
                 continue
@@ -314,6 +337,7 @@ class RelationRules:
         if not cands:
             return None
         x = self.shape(oid)
+        bottom = self.infos[oid].base
         fp = x.footprint
         around = dilate_cells(fp, cfg.support_search_cells)
         best: tuple[float, float, tuple[int, int, int, str]] | None = None
@@ -321,12 +345,12 @@ class RelationRules:
         for cid in cands:
             s = self.shape(cid)
             below = in_sorted(around, s.voxel_cells) & (
-                s.tops <= x.bottom + cfg.support_contact_tol_m + _EPS
+                s.tops <= bottom + cfg.support_contact_tol_m + _EPS
             )
             if not below.any():
                 continue
             surface = float(s.tops[below].max())
-            gap = max(x.bottom - surface, 0.0)
+            gap = max(bottom - surface, 0.0)
             if gap > cfg.max_support_gap_m + _EPS:
                 continue
             layer = (s.tops >= surface - cfg.support_layer_m - _EPS) & (s.tops <= surface + _EPS)

@@ -42,11 +42,14 @@ class Node:
     bbox_min: Vec3 | None = None
     bbox_max: Vec3 | None = None
     is_part: bool = False
+    # the height the relation rules rank the object by (its bottom without stray voxels);
+    # kept so a local update need not re-read unchanged objects' voxels
+    base_z: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         if self.id == FLOOR_ID:
             return {"id": self.id, "label": self.label}
-        return {
+        out: dict[str, Any] = {
             "id": self.id,
             "label": self.label,
             "centroid": _list(self.centroid),
@@ -54,6 +57,9 @@ class Node:
             "bbox_max": _list(self.bbox_max),
             "is_part": self.is_part,
         }
+        if self.base_z is not None:
+            out["base_z"] = float(self.base_z)
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Node:
@@ -64,6 +70,7 @@ class Node:
             _vec(d.get("bbox_min")),
             _vec(d.get("bbox_max")),
             bool(d.get("is_part", False)),
+            None if d.get("base_z") is None else float(d["base_z"]),
         )
 
 
