@@ -723,6 +723,14 @@ class ExecutorConfig:
     reface_deg: float = param(
         3.0, "ours", "after an arrival, turn to the nearest target point when this far off it"
     )
+    face_band_m: float = param(
+        0.02, "ours", "facing: the target's near side = points this close to the support-th nearest"
+    )
+    face_support: int = param(
+        5,
+        "ours",
+        "facing: the k-th nearest point sets the near side (a stray voxel alone does not)",
+    )
 
 
 @dataclass

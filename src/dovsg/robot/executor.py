@@ -32,6 +32,7 @@ from dovsg.robot.memory_link import (
     MemoryUpdater,
     SkillEvent,
 )
+from dovsg.robot.protocol import RobotError
 from dovsg.robot.replan import Replan
 
 if TYPE_CHECKING:
@@ -68,9 +69,14 @@ class Executor(GoToSkill, PickSkill, PlaceSkill):
         self.observations += 1
         self.stops_xy.append(self._xy()[0])
         name = f"obs_{self.observations:03d}"
-        obs = self.robot.capture_observations(self.work_dir / name, name)
         if isinstance(self.update, EventAware):
-            self.update.skill_event(event)
+            self.update.skill_event(event)  # queued: applied by the next update that runs
+        try:
+            obs = self.robot.capture_observations(self.work_dir / name, name)
+        except RobotError as exc:
+            # no pose to observe from (the arm, holding an object against a counter, cannot
+            # reach one): no update now; the skill event waits for the next observation
+            return {"observation": name, "applied": False, "refused": f"capture: {exc}"[:300]}
         out = self.update(self.memory, obs)
         self.memory = out.memory
         if out.base_to_world is not None:
@@ -147,15 +153,19 @@ class Executor(GoToSkill, PickSkill, PlaceSkill):
                     # the update on arrival may show the target elsewhere (it was moved):
                     # then this arrival is not one; the next try plans on the new memory
                     now = self._ground(phrase, frozenset(failed))
-                    problem = self.arrival_problem(now) if isinstance(now, Grounded) else ""
+                    grounded = now if isinstance(now, Grounded) else None
+                    there = grounded or target
+                    problem = self.arrival_problem(grounded, facing=False) if grounded else ""
+                    if not problem:
+                        # in reach: face it (a turn in place fixes a facing error), then judge
+                        turned = self._face(there)
+                        if turned:
+                            attempt.detail["refaced_deg"] = turned
+                        problem = self.arrival_problem(grounded) if grounded else ""
                     if problem:
                         attempt.ok = False
                         attempt.reason = f"after the memory update: {problem}"
                         continue
-                    there = now if isinstance(now, Grounded) else target
-                    turned = self._face(there)
-                    if turned:
-                        attempt.detail["refaced_deg"] = turned
                     self.visited[phrase.strip().lower()] = there.id
                     self._tell("arrived", there)
                 if attempt.ok:

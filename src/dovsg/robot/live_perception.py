@@ -23,7 +23,7 @@ from dovsg.geometry.camera import backproject
 from dovsg.mapping.lifting import largest_dbscan_cluster
 from dovsg.perception.base import TextEncoder
 from dovsg.planning.grounding import Grounded
-from dovsg.robot.protocol import Observation, Robot
+from dovsg.robot.protocol import Observation, Robot, RobotError
 
 
 def erode(mask: NDArray[np.bool_], px: int) -> NDArray[np.bool_]:
@@ -65,7 +65,10 @@ class LivePerception:
         ec = self.cfg.executor
         self.captures += 1
         name = f"live_{self.captures:03d}"
-        obs = self.robot.capture_observations(self.work_dir / name, name)
+        try:
+            obs = self.robot.capture_observations(self.work_dir / name, name)
+        except RobotError as exc:  # no view pose reachable: the caller falls back to memory
+            return None, {"observation": name, "reason": f"capture: {exc}"[:300]}
         pairs = self._detect(obs)
         info: dict[str, Any] = {"observation": name, "views": len(obs.frames)}
         if not pairs:

@@ -90,11 +90,13 @@ class PipelineUpdater:
         # extends it with its views); a relocaliser double only in tests and oracle studies
         self.relocaliser = relocaliser
         self.history: list[dict[str, Any]] = []
-        self.pending: SkillEvent | None = None
+        # what the robot did since the last update, in order (an observation that could
+        # not be captured leaves its event here for the next one)
+        self.pending: list[SkillEvent] = []
 
     def skill_event(self, event: SkillEvent) -> None:
         """What the robot did before the next observation (applied by the next call)."""
-        self.pending = event
+        self.pending.append(event)
 
     def _held_event(self, event: SkillEvent) -> dict[str, Any]:
         from dovsg.change.held import pick_up, place
@@ -116,12 +118,15 @@ class PipelineUpdater:
         from dovsg.navigation.evidence import merge_floor
 
         t0 = time.perf_counter()
-        event, self.pending = self.pending or SkillEvent(ARRIVED), None
-        info: dict[str, Any] = {"event": event.kind, "observation": observation.folder.name}
-        try:
-            info.update(self._held_event(event))
-        except HeldObjectError as exc:  # e.g. the object was already put back by an update
-            info["held_error"] = str(exc)
+        events, self.pending = self.pending or [SkillEvent(ARRIVED)], []
+        info: dict[str, Any] = {"event": events[-1].kind, "observation": observation.folder.name}
+        if len(events) > 1:
+            info["events"] = [e.kind for e in events]
+        for event in events:
+            try:
+                info.update(self._held_event(event))
+            except HeldObjectError as exc:  # e.g. the object was already put back by an update
+                info["held_error"] = str(exc)
         try:
             upd = update_memory(
                 self.store, observation.folder, self.cfg, self.perception, self.relocaliser

@@ -90,40 +90,58 @@ class GoToSkill(ExecutorBase):
         res = self.robot.move_base_velocity(-speed, 0.0, distance_m / speed)
         return round(float(res.travelled_m), 3)
 
-    def arrival_problem(self, target: Grounded) -> str:
+    def arrival_problem(self, target: Grounded, facing: bool = True) -> str:
         """Why the base, where it now believes it is, does not meet the arrival test for
         ``target``'s points ('' when it does): within the goal distance (+ slack) of the
-        nearest point, facing it within ``executor.arrival_yaw_deg``. Run after the memory
-        update on arrival: a moved object shows up there."""
+        nearest point, facing the target's near side (:func:`facing_bearing`) within
+        ``executor.arrival_yaw_deg``. Run after the memory update on arrival: a moved object
+        shows up there. ``facing=False``: the distance alone."""
         ex = self.cfg.executor
         x, y, yaw = matrix_to_pose(self.robot.base_pose())
         tp = np.asarray(target.points, dtype=np.float64).reshape(-1, 3)[:, :2]
         if not len(tp):
             return "target has no points"
-        d = np.hypot(tp[:, 0] - x, tp[:, 1] - y)
-        k = int(np.argmin(d))
+        dist = float(np.min(np.hypot(tp[:, 0] - x, tp[:, 1] - y)))
         limit = self.cfg.navigation.max_goal_distance_m + ex.arrival_slack_m
-        if d[k] > limit:
-            return f"{target.label} ({target.id}) is {d[k]:.2f} m away (> {limit:.2f} m)"
-        bearing = float(np.arctan2(tp[k, 1] - y, tp[k, 0] - x))
+        if dist > limit:
+            return f"{target.label} ({target.id}) is {dist:.2f} m away (> {limit:.2f} m)"
+        if not facing:
+            return ""
+        bearing = facing_bearing(tp, x, y, ex.face_band_m, ex.face_support)
         err = abs(float(np.rad2deg((bearing - yaw + np.pi) % (2 * np.pi) - np.pi)))
         if err > ex.arrival_yaw_deg:
             return f"facing {target.label} ({target.id}) {err:.0f} deg off"
         return ""
 
     def _face(self, target: Grounded) -> float:
-        """Turn in place to face the target's nearest point from where the base now is (the
+        """Turn in place to face the target's near side from where the base now is (the
         goal's yaw faced it from the goal cell's centre; the base stops a few cm off it, and the
-        update may have moved the point). Returns the turn in degrees (0: none needed)."""
+        update may have moved the points). Returns the turn in degrees (0: none needed)."""
+        ex = self.cfg.executor
         x, y, yaw = matrix_to_pose(self.robot.base_pose())
         tp = np.asarray(target.points, dtype=np.float64).reshape(-1, 3)[:, :2]
         if not len(tp):
             return 0.0
-        k = int(np.argmin(np.hypot(tp[:, 0] - x, tp[:, 1] - y)))
-        turn = float(np.arctan2(tp[k, 1] - y, tp[k, 0] - x)) - yaw
+        turn = facing_bearing(tp, x, y, ex.face_band_m, ex.face_support) - yaw
         turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
-        if abs(np.rad2deg(turn)) <= self.cfg.executor.reface_deg:
+        if abs(np.rad2deg(turn)) <= ex.reface_deg:
             return 0.0
         w = float(np.deg2rad(self.cfg.navigation.max_angular_deg_s) / 2) * float(np.sign(turn))
         res = self.robot.move_base_velocity(0.0, w, abs(turn) / abs(w))
         return round(float(np.rad2deg(turn)), 1) if res.ok else 0.0
+
+
+def facing_bearing(points_xy: np.ndarray, x: float, y: float, band_m: float, support: int) -> float:
+    """The bearing from (x, y) of the target's near side: the median bearing of the points
+    within ``band_m`` of the ``support``-th nearest one. The single nearest point is what a
+    judge on the true surface faces, but a map's nearest voxel is often a stray one a few cm
+    proud of a wide face (a TV stand's: 20 deg to the side from a square stance); a band
+    around a supported distance keeps the face's foot, and a small object's few points still
+    decide alone."""
+    d = np.hypot(points_xy[:, 0] - x, points_xy[:, 1] - y)
+    k = min(max(support, 1), len(d)) - 1
+    near = d <= np.partition(d, k)[k] + band_m
+    bearings = np.arctan2(points_xy[near, 1] - y, points_xy[near, 0] - x)
+    ref = bearings[int(np.argmin(np.where(near, d, np.inf)[near]))]
+    rel = (bearings - ref + np.pi) % (2 * np.pi) - np.pi  # unwrapped around one of them
+    return float(ref + np.median(rel))

@@ -37,19 +37,26 @@ class LocalUpdater:
         self.floor_xy = floor_xy  # the floor seen so far (each observation's is added)
         self.relocaliser = OracleRelocaliser(robot)
         self.held: dict[str, Any] = {}
-        self.event: Any = None
+        # skill events since the last update, in order (a failed capture leaves its own here)
+        self.events: list[Any] = []
         self.history: list[dict[str, Any]] = []
 
     def skill_event(self, event: Any) -> None:
-        self.event = event
+        self.events.append(event)
 
-    def _held(self) -> dict[str, Any]:
+    def _held_all(self) -> dict[str, Any]:
+        events, self.events = self.events, []
+        info: dict[str, Any] = {}
+        for ev in events:
+            info.update(self._held(ev))
+        return info
+
+    def _held(self, ev: Any) -> dict[str, Any]:
         from dovsg.graph import update_graph
         from dovsg.mapping.objects import ObjectMap
         from dovsg.robot.memory_link import PICKED, PLACED
 
-        ev, s = self.event, self.state
-        self.event = None
+        s = self.state
         if ev is None or ev.object_id is None:
             return {}
         objects = ObjectMap(dict(s.objects.objects), s.objects.next_index)
@@ -74,7 +81,7 @@ class LocalUpdater:
         from dovsg.robot.memory_link import Memory, MemoryUpdate
 
         t0 = time.perf_counter()
-        info: dict[str, Any] = {"observation": observation.folder.name, **self._held()}
+        info: dict[str, Any] = {"observation": observation.folder.name, **self._held_all()}
         s = self.state
         obs = read_observations(observation.folder, self.cfg, "oracle")
         try:
