@@ -33,6 +33,9 @@ class TextEncoderUnavailable(DovsgError):
 # one loaded model per device and process: the executor's memory update builds perception
 # for every observation, and loading MiniLM each time cost ~5-20 s per update
 _LOADED: dict[str, Any] = {}
+# and one embedding per text, device and process: every update's perception encodes the same
+# few labels again (~30 ms a frame, a seventh of a long-term benchmark's local update)
+_EMBEDDED: dict[str, dict[str, NDArray[np.float32]]] = {}
 
 
 class MiniLMTextEncoder:
@@ -43,7 +46,7 @@ class MiniLMTextEncoder:
     def __init__(self, device: str = "cpu") -> None:
         self._device = device
         self._model: Any = None
-        self._cache: dict[str, NDArray[np.float32]] = {}
+        self._cache = _EMBEDDED.setdefault(device, {})
 
     @property
     def dim(self) -> int:
@@ -67,13 +70,14 @@ class MiniLMTextEncoder:
         return self._model
 
     def encode_text(self, texts: list[str]) -> NDArray[np.float32]:
-        todo = [t for t in dict.fromkeys(texts) if t not in self._cache]
-        if todo:
-            emb = self._load().encode(todo, normalize_embeddings=True, show_progress_bar=False)
-            for t, e in zip(todo, normalise_rows(np.asarray(emb)), strict=True):
-                self._cache[t] = e
         if not texts:
             return np.zeros((0, self.DIM), np.float32)
+        todo = [t for t in dict.fromkeys(texts) if t not in self._cache]
+        model = self._load()  # once per process; a dict look-up after that
+        if todo:
+            emb = model.encode(todo, normalize_embeddings=True, show_progress_bar=False)
+            for t, e in zip(todo, normalise_rows(np.asarray(emb)), strict=True):
+                self._cache[t] = e
         return np.stack([self._cache[t] for t in texts])
 
 
