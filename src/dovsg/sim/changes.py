@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from dovsg.config import Config
 from dovsg.fsutil import atomic_write_json
 from dovsg.sim.gt_graph import ground_truth_graph, parent_map, support_of
-from dovsg.sim.kinematics import part_matrix, quat_to_matrix, yaw_quat
+from dovsg.sim.kinematics import matrix_to_quat, part_matrix, quat_to_matrix, yaw_quat
 from dovsg.sim.objects import CATALOGUE
 from dovsg.sim.render import render
 from dovsg.sim.robot import RobotDescription, load_robot
@@ -354,7 +354,7 @@ def _open_container(ctx: Context) -> list[dict[str, Any]] | None:
             for c in moved_contents:
                 o = w.spec.object_by_key(c.key)
                 rec = np.asarray(old[c.instance_id])
-                w.set_object_pose(c.key, rec[:3, 3].tolist(), _matrix_quat(rec[:3, :3]))
+                w.set_object_pose(c.key, rec[:3, 3].tolist(), matrix_to_quat(rec))
             continue
         best_stop = max(seen.values(), key=lambda t: t[0])[1]
         ctx.stops = [best_stop] if best_stop is not None else stops[:1]
@@ -386,12 +386,6 @@ def _open_container(ctx: Context) -> list[dict[str, Any]] | None:
                 )
         return entries
     return None
-
-
-def _matrix_quat(r: NDArray[np.float64]) -> list[float]:
-    from scipy.spatial.transform import Rotation
-
-    return [float(v) for v in Rotation.from_matrix(r).as_quat()]
 
 
 def _new_object(ctx: Context) -> list[dict[str, Any]]:

@@ -41,6 +41,21 @@ def quat_to_matrix(q: list[float] | tuple[float, ...]) -> NDArray[np.float64]:
     )
 
 
+def matrix_to_quat(m: NDArray[np.float64]) -> list[float]:
+    """Rotation part of a 3x3 or 4x4 matrix to a PyBullet quaternion (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation
+
+    r = np.asarray(m, dtype=np.float64)[:3, :3]
+    return [float(v) for v in Rotation.from_matrix(r).as_quat()]
+
+
+def pos_quat_matrix(
+    position: list[float] | tuple[float, ...], quat: list[float] | tuple[float, ...]
+) -> Mat4:
+    """A PyBullet (position, quaternion) pair as a 4x4 matrix."""
+    return pose_matrix(list(position), quat_to_matrix(quat))
+
+
 def yaw_quat(yaw: float) -> list[float]:
     return [0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2))]
 

@@ -58,7 +58,8 @@ def linearise_depth(zbuffer: NDArray[Any], near: float, far: float) -> NDArray[n
 class View:
     rgb: NDArray[np.uint8]
     depth: NDArray[np.float32]  # metres, exact (no noise)
-    instances: NDArray[np.int32]  # ground-truth instance ids, 0 = none
+    instances: NDArray[np.int32]  # ground-truth instance ids, 0 = none (a robot included)
+    bodies: NDArray[np.int64]  # PyBullet body uid per pixel, -1 = nothing (robot/held masks)
 
 
 def render(
@@ -82,7 +83,8 @@ def render(
     rgba = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)
     depth = linearise_depth(np.asarray(zbuf).reshape(intr.height, intr.width), near, far)
     seg = np.asarray(seg, dtype=np.int64).reshape(intr.height, intr.width)
-    return View(np.ascontiguousarray(rgba[..., :3]), depth, instance_ids(world, seg))
+    bodies = np.where(seg >= 0, seg & 0xFFFFFF, -1)
+    return View(np.ascontiguousarray(rgba[..., :3]), depth, instance_ids(world, seg), bodies)
 
 
 def instance_ids(world: SimWorld, seg: NDArray[np.int64]) -> NDArray[np.int32]:

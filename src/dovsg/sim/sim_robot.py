@@ -8,8 +8,9 @@
   the command with drift (:mod:`dovsg.robot.base_motion`); the true pose is only for metrics.
 * Arm: the description's URDF (xArm6 with gripper from pybullet_data) mounted on the base and
   moved kinematically (``resetJointState``) through IK; motor-driven joints drop held objects.
-* Gripper: closes finger increment by finger increment; an object touched by both fingers from
-  between them is grasped with a fixed constraint and carried with the gripper.
+* Gripper (:mod:`dovsg.sim.sim_gripper`): closes finger increment by finger increment; an
+  object touched by both fingers from between them is grasped with a fixed constraint and
+  carried with the gripper.
 * Camera: on the wrist (``camera_to_gripper``); observations are native observation folders
   with ``camera_to_base`` from the arm's kinematics, ``base_pose_guess`` from odometry, and
   masks of the robot's own body and of the held object from the segmentation image.
@@ -18,7 +19,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -48,44 +48,14 @@ from dovsg.robot.protocol import (
     check_joints,
     check_pose,
 )
-from dovsg.sim.kinematics import quat_to_matrix
+from dovsg.sim.kinematics import matrix_to_quat
 from dovsg.sim.noise import noisy_depth
-from dovsg.sim.render import instance_ids, linearise_depth, projection_matrix, view_matrix
+from dovsg.sim.render import View, render
+from dovsg.sim.sim_gripper import SimGripper
 from dovsg.sim.world import Instance, SimWorld
 from dovsg.types import Intrinsics, Pose, RGBDFrame
 
 XYYaw = tuple[float, float, float]
-
-
-def _matrix(pos: Sequence[float], orn: Sequence[float]) -> Pose:
-    m = np.eye(4)
-    m[:3, :3] = quat_to_matrix(list(orn))
-    m[:3, 3] = pos
-    return m
-
-
-def _quat(m: Pose) -> list[float]:
-    """Rotation matrix -> PyBullet quaternion (x, y, z, w)."""
-    r = np.asarray(m, dtype=np.float64)[:3, :3]
-    from scipy.spatial.transform import Rotation
-
-    return [float(v) for v in Rotation.from_matrix(r).as_quat()]
-
-
-@dataclass
-class _Grasp:
-    key: str
-    uid: int
-    constraint: int
-    object_in_gripper: Pose  # object base frame in the gripper link's (COM) frame
-
-
-@dataclass(frozen=True)
-class SensorView:
-    rgb: NDArray[np.uint8]
-    depth: NDArray[np.float32]  # exact metres
-    instances: NDArray[np.int32]  # world ground-truth instance ids (0: none, robot included)
-    bodies: NDArray[np.int64]  # PyBullet body uid per pixel (-1: nothing)
 
 
 class SimRobot:
@@ -123,10 +93,8 @@ class SimRobot:
         self._true: XYYaw = (float(start[0]), float(start[1]), wrap(float(start[2])))
         self._estimate: XYYaw = self._true
         self._captures = 0
-        self._grasp: _Grasp | None = None
         self._build()
         self._joints = tuple(self._desc.home_joints)
-        self._fingers = self._desc.sim.finger_open
         self._apply_pose()
         hit = self._hit_at_current(arm_only=False)
         if hit is not None:
@@ -136,9 +104,7 @@ class SimRobot:
     def remove(self) -> None:
         """Take the robot's bodies out of the world (a held object stays where it is)."""
         p, c = self.world.p, self.world.client
-        if self._grasp is not None:
-            p.removeConstraint(self._grasp.constraint, physicsClientId=c)
-            self._grasp = None
+        self.gripper.drop_constraint()
         for uid in (self.arm_uid, self.base_uid):
             p.removeBody(uid, physicsClientId=c)
         self._robot_uids.clear()
@@ -179,9 +145,18 @@ class SimRobot:
 
         self._arm_j = lookup(joints, d.sim.arm_joints, "joint")
         self._finger_j = lookup(joints, d.sim.finger_joints, "joint")
-        self._finger_l = lookup(links, d.sim.finger_links, "link")
         (self._gripper_l,) = lookup(links, [d.sim.gripper_link], "link")
         self._arm_links = [-1, *range(p.getNumJoints(self.arm_uid, physicsClientId=c))]
+        self.gripper = SimGripper(
+            self.world,
+            self.arm_uid,
+            d,
+            self.cfg.robot,
+            finger_joints=self._finger_j,
+            finger_links=lookup(links, d.sim.finger_links, "link"),
+            gripper_link=self._gripper_l,
+            arm_links=self._arm_links,
+        )
         for link in self._arm_links:  # the arm sits on the base: never a collision
             p.setCollisionFilterPair(self.base_uid, self.arm_uid, -1, link, 0, physicsClientId=c)
         self._robot_uids: set[int] = {self.base_uid, self.arm_uid}
@@ -233,12 +208,13 @@ class SimRobot:
         )
 
     def is_holding(self) -> bool:
-        return self._grasp is not None
+        return self.gripper.grasp is not None
 
     @property
     def held_object(self) -> str | None:
         """World key of the held object (simulator-side knowledge, for metrics and tests)."""
-        return None if self._grasp is None else self._grasp.key
+        g = self.gripper.grasp
+        return None if g is None else g.key
 
     # ---- placing the bodies ------------------------------------------------------------
     def _apply_pose(self, pose: XYYaw | None = None, joints: Sequence[float] | None = None) -> None:
@@ -249,16 +225,15 @@ class SimRobot:
         p.resetBasePositionAndOrientation(self.base_uid, [x, y, h / 2], q, physicsClientId=c)
         mount = pose_to_matrix(x, y, yaw) @ self._desc.arm_mount
         p.resetBasePositionAndOrientation(
-            self.arm_uid, mount[:3, 3].tolist(), _quat(mount), physicsClientId=c
+            self.arm_uid, mount[:3, 3].tolist(), matrix_to_quat(mount), physicsClientId=c
         )
         for j, v in zip(self._arm_j, self._joints if joints is None else joints, strict=True):
             p.resetJointState(self.arm_uid, j, float(v), 0.0, physicsClientId=c)
-        for j in self._finger_j:
-            p.resetJointState(self.arm_uid, j, self._fingers, 0.0, physicsClientId=c)
+        self.gripper.reset_fingers()
         if joints is None:
             # stiff position motors at the pose, so a world.settle() by someone else does not
             # let the arm sag; our own physics steps reset the joints after every step anyway
-            targets = [*self._joints, *([self._fingers] * len(self._finger_j))]
+            targets = [*self._joints, *([self.gripper.fingers] * len(self._finger_j))]
             p.setJointMotorControlArray(
                 self.arm_uid,
                 [*self._arm_j, *self._finger_j],
@@ -267,27 +242,10 @@ class SimRobot:
                 forces=[1e4] * len(targets),
                 physicsClientId=c,
             )
-        self._carry()
-
-    def _carry(self) -> None:
-        """Move a held object with the gripper (kinematic carry; the constraint agrees)."""
-        g = self._grasp
-        if g is None:
-            return
-        p, c = self.world.p, self.world.client
-        st = p.getLinkState(self.arm_uid, self._gripper_l, physicsClientId=c)
-        m = _matrix(st[0], st[1]) @ g.object_in_gripper
-        p.resetBasePositionAndOrientation(g.uid, m[:3, 3].tolist(), _quat(m), physicsClientId=c)
-        p.resetBaseVelocity(g.uid, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        self.gripper.carry()
 
     def _gripper_world(self) -> Pose:
-        st = self.world.p.getLinkState(
-            self.arm_uid,
-            self._gripper_l,
-            computeForwardKinematics=True,
-            physicsClientId=self.world.client,
-        )
-        return _matrix(st[4], st[5])
+        return self.gripper.link_world()
 
     def camera_to_world(self) -> Pose:
         if self._desc.camera_to_gripper is not None:
@@ -311,8 +269,8 @@ class SimRobot:
             if arm_only
             else [("base", self.base_uid), ("arm", self.arm_uid)]
         )
-        if self._grasp is not None:
-            parts.append(("held object", self._grasp.uid))
+        if self.gripper.grasp is not None:
+            parts.append(("held object", self.gripper.grasp.uid))
         return parts
 
     def _hit_at_current(self, arm_only: bool) -> Collision | None:
@@ -324,7 +282,7 @@ class SimRobot:
         """
         p, c, rc = self.world.p, self.world.client, self.cfg.robot
         margin = rc.collision_margin_m
-        held = None if self._grasp is None else self._grasp.uid
+        held = None if self.gripper.grasp is None else self.gripper.grasp.uid
         for part, uid in self._parts(arm_only):
             links = self._arm_links if uid == self.arm_uid else [-1]
             boxes = [p.getAABB(uid, link, physicsClientId=c) for link in links]
@@ -472,7 +430,7 @@ class SimRobot:
                         self.arm_uid,
                         self._gripper_l,
                         target[:3, 3].tolist(),
-                        _quat(target),
+                        matrix_to_quat(target),
                         lowerLimits=lower,
                         upperLimits=upper,
                         jointRanges=ranges,
@@ -560,139 +518,14 @@ class SimRobot:
         return MotionResult(True)
 
     # ---- protocol: gripper -------------------------------------------------------------
-    def _set_fingers(self, value: float) -> None:
-        self._fingers = float(value)
-        for j in self._finger_j:
-            self.world.p.resetJointState(
-                self.arm_uid, j, self._fingers, 0.0, physicsClientId=self.world.client
-            )
-
-    def _between_fingers(self, uid: int) -> bool:
-        """Both fingers touch ``uid``, each from its own side (the object is between them)."""
-        p, c = self.world.p, self.world.client
-        tcp = self._gripper_world() @ self._desc.tcp_to_gripper
-        to_tcp = np.linalg.inv(tcp)
-        sides = []
-        for link in self._finger_l:
-            pts = p.getClosestPoints(
-                self.arm_uid,
-                uid,
-                self.cfg.robot.grasp_contact_m,
-                linkIndexA=link,
-                physicsClientId=c,
-            )
-            if not pts:
-                return False
-            finger_pt = to_tcp @ np.append(pts[0][5], 1.0)
-            object_pt = to_tcp @ np.append(pts[0][6], 1.0)
-            st = p.getLinkState(self.arm_uid, link, physicsClientId=c)
-            side = np.sign((to_tcp @ np.append(st[4], 1.0))[1])  # which side the finger is on
-            # the finger must be outside the object on its own side (tolerance: interpenetration)
-            if side * (finger_pt[1] - object_pt[1]) < -self.cfg.robot.grasp_contact_m:
-                return False
-            sides.append(side)
-        return len(set(sides)) == len(sides) == len(self._finger_l)
-
     def close_gripper(self) -> bool:
-        if self._grasp is not None:
-            return True
-        p, c = self.world.p, self.world.client
-        s = self._desc.sim
-        assert s is not None
         self._refresh_instances()
-        objects = {u for u, inst in self._by_uid.items() if inst.category == "object"}
-        steps = np.linspace(self._fingers, s.finger_closed, self.cfg.robot.gripper_close_steps + 1)
-        pushed: dict[int, float] = {}  # how far each object was slid by a finger
-        for value in steps[1:]:
-            self._set_fingers(value)
-            boxes = [p.getAABB(self.arm_uid, link, physicsClientId=c) for link in self._finger_l]
-            lo = np.min([b[0] for b in boxes], axis=0) - self.cfg.robot.grasp_contact_m
-            hi = np.max([b[1] for b in boxes], axis=0) + self.cfg.robot.grasp_contact_m
-            near = {
-                u
-                for u, _ in p.getOverlappingObjects(lo.tolist(), hi.tolist(), physicsClientId=c)
-                or []
-            }
-            for uid in sorted(near & objects):
-                if self._between_fingers(uid):
-                    self._attach(uid)
-                    return True
-                pushed[uid] = pushed.get(uid, 0.0) + self._push_centre(uid, pushed.get(uid, 0.0))
-        return False
-
-    def _push_centre(self, uid: int, so_far: float) -> float:
-        """One finger presses on the side of ``uid`` before the other reaches it: slide the
-        object along the finger travel out of that finger, as a closing parallel gripper
-        centres what it grasps (the fingers are kinematic here and would pass into it).
-        At most ``robot.grasp_push_max_m`` in all; returns how far it moved."""
-        p, c, rc = self.world.p, self.world.client, self.cfg.robot
-        tcp = self._gripper_world() @ self._desc.tcp_to_gripper
-        travel = tcp[:3, 1]
-        to_tcp = np.linalg.inv(tcp)
-        pos, orn = p.getBasePositionAndOrientation(uid, physicsClientId=c)
-        if abs(float((to_tcp @ np.append(pos, 1.0))[1])) > self._desc.gripper_width_m / 2:
-            return 0.0  # not between the fingers
-        depth: list[float] = []
-        sides: list[float] = []
-        for link in self._finger_l:
-            pts = p.getClosestPoints(
-                self.arm_uid, uid, rc.grasp_contact_m, linkIndexA=link, physicsClientId=c
-            )
-            st = p.getLinkState(self.arm_uid, link, physicsClientId=c)
-            sides.append(float(np.sign((to_tcp @ np.append(st[4], 1.0))[1])))
-            # pressing from the side: the contact normal along the finger travel
-            side_on = [q for q in pts or [] if abs(float(np.dot(q[7], travel))) > 0.7]
-            depth.append(min((float(q[8]) for q in side_on), default=np.inf))
-        touching = [i for i, d in enumerate(depth) if d <= rc.grasp_contact_m]
-        if len(touching) != 1:
-            return 0.0
-        i = touching[0]
-        move = min(max(0.0, -depth[i]) + 0.001, rc.grasp_push_max_m - so_far)
-        if move <= 0.0:
-            return 0.0
-        shift = -sides[i] * travel * move
-        shift[2] = 0.0  # slides on its support
-        p.resetBasePositionAndOrientation(
-            uid, (np.asarray(pos) + shift).tolist(), orn, physicsClientId=c
-        )
-        return move
-
-    def _attach(self, uid: int) -> None:
-        p, c = self.world.p, self.world.client
-        st = p.getLinkState(self.arm_uid, self._gripper_l, physicsClientId=c)
-        com = _matrix(st[0], st[1])
-        pos, orn = p.getBasePositionAndOrientation(uid, physicsClientId=c)
-        rel = np.linalg.inv(com) @ _matrix(pos, orn)
-        cid = p.createConstraint(
-            self.arm_uid,
-            self._gripper_l,
-            uid,
-            -1,
-            p.JOINT_FIXED,
-            [0, 0, 0],
-            rel[:3, 3].tolist(),
-            [0, 0, 0],
-            parentFrameOrientation=_quat(rel),
-            physicsClientId=c,
-        )
-        p.changeConstraint(cid, maxForce=1e4, physicsClientId=c)
-        for link in self._arm_links:
-            p.setCollisionFilterPair(self.arm_uid, uid, link, -1, 0, physicsClientId=c)
-        key = self._by_uid[uid].key
-        self._grasp = _Grasp(key, uid, cid, rel)
+        objects = {u: i.key for u, i in self._by_uid.items() if i.category == "object"}
+        return self.gripper.close(objects)
 
     def open_gripper(self) -> None:
-        p, c = self.world.p, self.world.client
-        s = self._desc.sim
-        assert s is not None
-        g, self._grasp = self._grasp, None
-        self._set_fingers(s.finger_open)
-        if g is None:
-            return
-        p.removeConstraint(g.constraint, physicsClientId=c)
-        for link in self._arm_links:
-            p.setCollisionFilterPair(self.arm_uid, g.uid, link, -1, 1, physicsClientId=c)
-        self.step_physics(self.cfg.robot.release_settle_steps)
+        if self.gripper.release():
+            self.step_physics(self.cfg.robot.release_settle_steps)
 
     def step_physics(self, steps: int) -> None:
         """Step the world's physics with the robot held where it is (kinematic bodies)."""
@@ -703,29 +536,10 @@ class SimRobot:
         self.world.sync_spec()
 
     # ---- protocol: observations --------------------------------------------------------
-    def render(self, intr: Intrinsics) -> SensorView:
+    def render(self, intr: Intrinsics) -> View:
         """What the wrist camera sees now, with PyBullet's body segmentation kept."""
-        p, s = self.world.p, self.cfg.sim
-        _, _, rgba, zbuf, seg = p.getCameraImage(
-            intr.width,
-            intr.height,
-            view_matrix(self.camera_to_world()),
-            projection_matrix(intr, s.near_m, s.far_m),
-            renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
-            shadow=0,
-            lightDirection=[0.4, -0.3, 1.0],
-            lightAmbientCoeff=0.6,
-            lightDiffuseCoeff=0.45,
-            lightSpecularCoeff=0.05,
-            physicsClientId=self.world.client,
-        )
-        shape = (intr.height, intr.width)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)[..., :3]
-        depth = linearise_depth(np.asarray(zbuf).reshape(shape), s.near_m, s.far_m)
-        seg = np.asarray(seg, dtype=np.int64).reshape(shape)
-        bodies = np.where(seg >= 0, seg & 0xFFFFFF, -1)
-        return SensorView(np.ascontiguousarray(rgb), depth, instance_ids(self.world, seg), bodies)
+        s = self.cfg.sim
+        return render(self.world, self.camera_to_world(), intr, s.near_m, s.far_m)
 
     def capture_observations(self, out: Path, observation_id: str | None = None) -> Observation:
         """Views from every observation pose, as a native observation folder at ``out``.
@@ -745,7 +559,7 @@ class SimRobot:
         frames: list[RGBDFrame] = []
         skipped: list[str] = []
         guess = self.base_pose()
-        held = None if self._grasp is None else self._grasp.uid
+        held = None if self.gripper.grasp is None else self.gripper.grasp.uid
         meta = {"source": "dovsg.sim.sim_robot", "robot": d.name, "observation_id": obs_id}
         try:
             with NativeScanWriter(out, meta=meta) as writer:
