@@ -14,7 +14,15 @@ impossible tasks: the objects to move are narrower than the gripper opens, the d
 support surfaces (:data:`SURFACES`) no higher than :data:`MAX_SURFACE_TOP_M`, and one start
 pose (stored in ``trial.json``) reaches a goal near each of the four targets (the two objects,
 the modified one at its new place, and the two destinations) on the navigation benchmark's
-oracle grid of the changed world, with the robot's height profile.
+oracle grid of the changed world, with the robot's height profile. Then, cheaply (plans,
+renders and arm motions, no mapping; :func:`_doable`): the Go to stances along the plan are
+planned as the executor plans; the modified object must be mappable where it is after the
+change (seen well from task 1's stances, and but for an Appearance by enough frames of the
+room's scan, which the rebuild method re-walks), and the arm must reach a grasp of it from
+its stance (a pepper low in an opened drawer in front of a counter is not). Of the objects an
+opened drawer reveals, task 2 takes one the robot can grasp and name. Rejected draws are
+cached per trial folder (``failed-draws.json``, keyed by the checks' version and the map), so
+a rerun does not redraw them.
 """
 
 from __future__ import annotations
@@ -56,6 +64,13 @@ SURFACES = (
     "side table",
 )
 MAX_SURFACE_TOP_M = 1.0  # ours: the arm's drop pose reaches about this high from the base
+# ours: the modified object must be mappable where it is after the change (dovsg maps it from
+# the robot's views at task 1's stances with a single detection of >= min_voxels, rebuild
+# from the room's scan with mapping.min_detections): in a view, this many times the
+# 'visible' pixel count; in the scan, in this many frames (2x the 3 detections the mapping
+# needs, as the oracle misses 10 % and half the frames are mapped)
+OBSERVE_PIXELS_FACTOR = 3
+SCAN_MIN_FRAMES = 6
 GRASP_MARGIN_M = 0.01  # ours: an object's narrow side must be this much under the opening
 COLOUR_NAMES = {
     "red": (0.8, 0.15, 0.1),
@@ -118,14 +133,22 @@ class _Reach:
     """Which start cells reach a goal near a box: on the grid of ``voxels`` (a map's, as the
     executor plans on it) or of the navigation benchmark's oracle voxels."""
 
-    def __init__(self, world: SimWorld, cfg: Config, voxels: Sequence[Any] | None = None) -> None:
+    def __init__(
+        self,
+        world: SimWorld,
+        cfg: Config,
+        voxels: Sequence[Any] | None = None,
+        floor_xy: Any = None,
+    ) -> None:
         from dovsg.navigation import build_grid, robot_masks
         from dovsg.navigation.bench import START_CLEARANCE_M, height_profile, oracle_voxels
         from dovsg.sim.sim_robot import SimRobot
 
         nav = cfg.navigation
         voxels = list(oracle_voxels(world, cfg) if voxels is None else voxels)
-        self.grid = build_grid(voxels, nav)
+        # a map's floor evidence bounds its grid as it bounds the executor's
+        self.floor_xy = floor_xy
+        self.grid = build_grid(voxels, nav, floor_xy=floor_xy)
         self.starts = self.grid.traversable(START_CLEARANCE_M)
         cells = np.argwhere(self.starts)
         self.ok = bool(len(cells))
@@ -148,11 +171,15 @@ class _Reach:
             profile = height_profile(probe, cfg)
             self.opening = probe.description.gripper_width_m
             base_r = probe.description.base_radius_m
+            self.base_r = base_r
         finally:
             probe.remove()
         # the executor's own masks (dovsg.robot.executor plans on robot_masks too)
-        masks = robot_masks(voxels, profile, base_r, nav)
+        masks = robot_masks(voxels, profile, base_r, nav, floor_xy=floor_xy)
         self.free, self.turn_free = masks.free, masks.turn_free
+        if masks.free.shape != self.starts.shape:  # one grid for starts and masks
+            self.grid = masks.grid
+            self.starts = masks.grid.traversable(START_CLEARANCE_M)
 
     def _components(self, world: SimWorld, inst: Instance) -> set[int]:
         """Free-space components holding a turn-safe goal cell near ``inst``'s box."""
@@ -195,6 +222,40 @@ class _Reach:
         out[ok] = mask[rc[ok, 0], rc[ok, 1]]
         return out
 
+    def stance(
+        self, world: SimWorld, cfg: Config, xy: Sequence[float], inst: Instance, points: Any = None
+    ) -> tuple[float, float, float] | None:
+        """Where a Go to from ``xy`` to ``inst`` would stop (x, y, yaw), planned as the
+        executor plans (the same masks, standoff and goal distances) on this grid, towards
+        ``points`` (the map object's, what the executor grounds on) or else points of the
+        instance's true box; None when no plan exists."""
+        from dovsg.navigation import NavigationError, plan_path
+
+        nav = cfg.navigation
+        lo, hi = world.aabb(inst)
+        axes = [
+            np.linspace(lo[i], hi[i], max(2, int(np.ceil((hi[i] - lo[i]) / 0.02)) + 1))
+            for i in range(3)
+        ]
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        if points is not None and len(points):
+            pts = np.asarray(points, dtype=np.float64)
+        try:
+            plan = plan_path(
+                self.grid,
+                self.base_r,
+                (float(xy[0]), float(xy[1])),
+                pts,
+                nav.standoff_m,
+                max_distance_m=nav.max_goal_distance_m,
+                free=self.free,
+                turn_free=self.turn_free,
+                fallback_distance_m=nav.fallback_goal_distance_m,
+            )
+        except NavigationError:
+            return None
+        return float(plan.goal.x), float(plan.goal.y), float(plan.goal.yaw)
+
     def graspable(self, world: SimWorld, inst: Instance) -> bool:
         """The object's narrow side (in its own frame for primitives; a rotated box's world
         AABB overstates it) fits the open gripper."""
@@ -228,6 +289,11 @@ class _BothReach:
 
     def graspable(self, world: SimWorld, inst: Instance) -> bool:
         return self.mapped.graspable(world, inst)
+
+    def stance(
+        self, world: SimWorld, cfg: Config, xy: Sequence[float], inst: Instance, points: Any = None
+    ) -> tuple[float, float, float] | None:
+        return self.mapped.stance(world, cfg, xy, inst, points)
 
 
 def _combinations(
@@ -278,7 +344,11 @@ REJECTIONS: Counter[str] = Counter()  # why draws were regenerated (for error me
 
 
 def _reach_of(
-    run: Path, world: SimWorld, cfg: Config, voxels: Sequence[Any] | None = None
+    run: Path,
+    world: SimWorld,
+    cfg: Config,
+    voxels: Sequence[Any] | None = None,
+    floor_xy: Any = None,
 ) -> _Reach | _BothReach:
     """One reachability grid per run (ours, for speed: it takes ~10 s). It is built on the
     world before the change; changes move small objects, which barely alter the floor plan,
@@ -289,10 +359,129 @@ def _reach_of(
         _REACH[oracle_key] = _Reach(world, cfg, None)
     if voxels is None:
         return _REACH[oracle_key]
-    key = f"{Path(run).resolve()}:{id(voxels)}"
+    key = f"{Path(run).resolve()}:{id(voxels)}:{id(floor_xy)}"
     if key not in _REACH:
-        _REACH[key] = _Reach(world, cfg, voxels)
+        _REACH[key] = _Reach(world, cfg, voxels, floor_xy)
     return _BothReach(_REACH[key], _REACH[oracle_key])
+
+
+def _doable(
+    ctx: Any,
+    reach: _BothReach,
+    cfg: Config,
+    a: Instance,
+    b: Instance,
+    x: Instance,
+    start: Sequence[float],
+    level: str,
+    points: Callable[[str], Any] | None = None,
+) -> str:
+    """Why an executable draw cannot be carried out ('' when it can), judged cheaply (plans,
+    renders and arm motions, no mapping): the Go to stances along the plan (start -> a -> b
+    -> x, planned as the executor plans on the initial map), the modified object seen well
+    enough from task 1's stances (dovsg) and by the room's scan (rebuild), and the arm
+    reaching a grasp of it from its stance."""
+    from dovsg.robot.base_motion import pose_to_matrix
+
+    world = ctx.world
+
+    def pts(i: Instance) -> Any:
+        return None if points is None else points(i.gt_id)
+
+    sa = reach.stance(world, cfg, start[:2], a, pts(a))
+    sb = None if sa is None else reach.stance(world, cfg, sa[:2], b, pts(b))
+    sx = None if sb is None else reach.stance(world, cfg, sb[:2], x)  # x moved: its true box
+    if sx is None:
+        return "no Go to plan along the tasks"
+    need = OBSERVE_PIXELS_FACTOR * ctx.min_pixels
+    seen = max(
+        ctx.pixels(cam, x)
+        for st in (sa, sb)
+        if st is not None
+        for _, cam in ctx.robot.cameras_at(pose_to_matrix(st[0], st[1], st[2]))
+    )
+    if seen < need:
+        return "modified object too small in the views at task 1's stances"
+    frames = 0 if level != "appearance" else SCAN_MIN_FRAMES
+    lo, hi = world.aabb(x)
+    # (an Appearance is the content of an opened drawer: the scan's hand-held path, 1.45 m
+    # high, never looks into one; the robot's views at the stop do)
+    for pose in ctx.scan_poses if frames < SCAN_MIN_FRAMES else []:
+        # render only the frames whose image the object's box projects into
+        frames += _in_image(pose, ctx.intr, lo, hi) and ctx.pixels(pose, x) >= need
+        if frames >= SCAN_MIN_FRAMES:
+            break
+    if frames < SCAN_MIN_FRAMES:
+        return "modified object seen by too few scan frames where it is now"
+    if not _arm_reaches(world, cfg, sx, x):
+        return "no grasp of the modified object reachable from its stance"
+    return ""
+
+
+def _in_image(camera_to_world: Any, intr: Any, lo: Any, hi: Any) -> bool:
+    """Some corner of the box ``lo``..``hi`` projects into the image (OpenCV camera axes)."""
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    inv = np.linalg.inv(np.asarray(camera_to_world, dtype=np.float64))
+    cam = corners @ inv[:3, :3].T + inv[:3, 3]
+    front = cam[:, 2] > 0.05
+    if not front.any():
+        return False
+    u = intr.fx * cam[front, 0] / cam[front, 2] + intr.cx
+    v = intr.fy * cam[front, 1] / cam[front, 2] + intr.cy
+    return bool(np.any((u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)))
+
+
+def _arm_reaches(
+    world: SimWorld, cfg: Config, stance: tuple[float, float, float], inst: Instance
+) -> bool:
+    """Whether the arm, with the base at ``stance``, reaches a pre-grasp and the grasp of one
+    of the heuristic grasps of ``inst``'s true box (the executor's motions: pre-grasp, from
+    above when the swing hits a neighbour, then the line in; nothing is closed or moved)."""
+    from dovsg.manipulation import GraspError, feasible_grasps, rank_grasps
+    from dovsg.robot.protocol import RobotError
+    from dovsg.sim.sim_robot import SimRobot
+
+    try:
+        robot = SimRobot(world, cfg=cfg, start=stance)
+    except RobotError:
+        return False  # the stance the map's grid allows collides in the true world
+    mc = cfg.manipulation
+    try:
+        lo, hi = world.aabb(inst)
+        axes = [np.linspace(lo[i], hi[i], 6) for i in range(3)]
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        inv = np.linalg.inv(robot.true_base_pose())
+        pts = pts @ inv[:3, :3].T + inv[:3, 3]
+        try:
+            cands = rank_grasps(
+                feasible_grasps(pts, robot.description.gripper_width_m, mc), robot.tcp_pose(), mc
+            )
+        except GraspError:
+            return True  # the box stands for the object poorly here: the pick will tell
+        home = robot.arm_joints()
+        up = cfg.executor.approach_above_m
+        for cand in cands[:4]:
+            grasp = cand.tcp_to_base
+            for back in (mc.pregrasp_m, mc.pregrasp_m / 2):
+                pre = grasp.copy()
+                pre[:3, 3] -= back * grasp[:3, 2]
+                res = robot.move_arm_pose(pre)
+                if not res.ok and res.collision is not None:
+                    above = pre.copy()
+                    above[2, 3] += up
+                    res = robot.move_arm_pose(above)
+                    if res.ok:
+                        res = robot.move_arm_line(pre)
+                if res.ok:
+                    break
+            if res.ok and robot.move_arm_line(grasp).ok:
+                return True
+            robot.move_arm_joints(home)
+        return False
+    finally:
+        robot.remove()
 
 
 def _surface(world: SimWorld, inst: Instance) -> bool:
@@ -312,12 +501,14 @@ def _try_trial(
     accept: TrialFilter | None = None,
     known: Callable[[str], bool] | None = None,
     nav_voxels: Sequence[Any] | None = None,
+    nav_floor: Any = None,
+    nav_points: Callable[[str], Any] | None = None,
 ) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
         initial_names = instruction_names(world)
         reach = (
-            _reach_of(run, world, cfg, nav_voxels) if executable else None
+            _reach_of(run, world, cfg, nav_voxels, nav_floor) if executable else None
         )  # the unchanged world's
         ctx.nameable = lambda i: (
             i.gt_id in initial_names
@@ -332,15 +523,25 @@ def _try_trial(
             return None
         after = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         fill_parents(entries, before, after)
-        focus_entry = next(
+        names = instruction_names(world)
+        focus = [
             e
             for e in entries
             if e["kind"] == "appeared" or world.instance_by_key(e["key"]).category == "object"
-        )
-        x = world.instance_by_key(focus_entry["key"])
+        ]
+        if reach is not None:
+            # an opened drawer reveals several objects: task 2 takes one the robot can grasp
+            # and name (the first revealed one may be neither)
+            doable = [
+                e
+                for e in focus
+                if world.instance_by_key(e["key"]).gt_id in names
+                and reach.graspable(world, world.instance_by_key(e["key"]))
+            ]
+            focus = doable or focus
+        x = world.instance_by_key(focus[0]["key"])
         parents = parent_map(after)
         by_gt = {i.gt_id: i for i in world.instances}
-        names = instruction_names(world)
         if x.gt_id not in names:
             REJECTIONS["modified object not nameable"] += 1
             return None
@@ -410,6 +611,11 @@ def _try_trial(
                 if not c_choices:
                     continue
                 c = c_choices[int(rng.integers(0, len(c_choices)))]
+            if isinstance(reach, _BothReach) and start is not None:
+                why = _doable(ctx, reach, cfg, a, b, x, start, level, nav_points)
+                if why:
+                    REJECTIONS[why] += 1
+                    continue
             ctx.stops = [stop]
             obs = write_observations(ctx, out / "change" / "obs", seed)
             atomic_write_json(out / "change" / "scene_graph.json", after)
@@ -473,6 +679,41 @@ def _describe(
     }
 
 
+DRAW_VERSION = 4  # bump when the executable draw's checks change: cached failures expire
+FAILED_DRAWS = "failed-draws.json"
+
+
+def _draw_key(nav_voxels: Sequence[Any] | None, nav_floor: Any = None) -> str:
+    """What a cached rejection depends on besides the seed: the checks and the map."""
+    if nav_voxels is None:
+        return f"v{DRAW_VERSION}"
+    key = f"v{DRAW_VERSION}:{len(nav_voxels)}:{sum(len(v) for v in nav_voxels)}"
+    return key if nav_floor is None else f"{key}:{len(nav_floor)}"
+
+
+def _failed_draws(out: Path, key: str) -> dict[str, dict[str, int]]:
+    """draw seed -> the rejections that ended it, cached in the trial's folder by an earlier
+    run of the same draw on the same map (each retry of an executable draw costs seconds)."""
+    import json
+
+    try:
+        data = json.loads((out / FAILED_DRAWS).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if data.get("key") != key:
+        return {}
+    rejected = data.get("rejected", {})
+    return {
+        str(k): {str(r): int(n) for r, n in v.items()}
+        for k, v in rejected.items()
+        if isinstance(v, dict)
+    }
+
+
+def _save_failed_draws(out: Path, key: str, failed: dict[str, dict[str, int]]) -> None:
+    atomic_write_json(out / FAILED_DRAWS, {"key": key, "rejected": failed})
+
+
 def generate_trials(
     run: str | Path,
     level: str,
@@ -486,6 +727,8 @@ def generate_trials(
     accept: TrialFilter | None = None,
     known: Callable[[str], bool] | None = None,
     nav_voxels: Sequence[Any] | None = None,
+    nav_floor: Any = None,
+    nav_points: Callable[[str], Any] | None = None,
 ) -> list[Path]:
     """Write ``count`` trials of ``level`` under ``RUN/<folder>``; returns the trial files.
 
@@ -496,30 +739,44 @@ def generate_trials(
     reject a draw. ``known(gt_id)`` limits the objects and destinations the tasks (and the
     change, except an Appearance) may use, e.g. to those the initial map holds.
     ``nav_voxels``: judge reachability on these voxels' grid (the map the robot will plan on)
-    instead of the oracle grid (keep the same list object between calls: it keys a cache)."""
+    instead of the oracle grid (keep the same list object between calls: it keys a cache);
+    ``nav_floor``: that map's floor cells (its free-space evidence, as the executor's);
+    ``nav_points(gt_id)``: the map's points of an instance (the Go to stances aim at them)."""
     run = Path(run)
     if level not in LEVELS:
         raise SimError(f"unknown change level {level!r} (known: {', '.join(LEVELS)})")
     written = []
     for k in range(first, first + count):
         out = run / folder / f"{level}-{k}"
+        draw_key = _draw_key(nav_voxels, nav_floor)
+        failed = _failed_draws(out, draw_key) if executable else {}
         for attempt in range(cfg.sim.trial_attempts):
+            draw_seed = seed * 1000 + k * 50 + attempt
+            if str(draw_seed) in failed:  # rejected by this very draw before: skip it
+                REJECTIONS.update(failed[str(draw_seed)])
+                continue
+            before = Counter(REJECTIONS)
             trial = _try_trial(
                 run,
                 level,
-                seed * 1000 + k * 50 + attempt,
+                draw_seed,
                 cfg,
                 out,
                 executable,
                 accept,
                 known,
                 nav_voxels,
+                nav_floor,
+                nav_points,
             )
             if trial is not None:
                 trial["attempts"] = attempt + 1
                 trial["executable"] = executable
                 written.append(atomic_write_json(out / "trial.json", trial))
                 break
+            if executable:
+                failed[str(draw_seed)] = dict(REJECTIONS - before) or {"rejected": 1}
+                _save_failed_draws(out, draw_key, failed)
         else:
             why = ", ".join(f"{k}: {n}" for k, n in REJECTIONS.most_common())
             raise SimError(

@@ -152,10 +152,18 @@ def known_in_map(memory: Path, run: Path) -> Callable[[str], bool]:
     whose centroid lies within 5 cm of the instance's box in the scan's ground truth). The
     trials' objects and destinations must be known; an Appearance trial's modified object is
     new by design and exempt (``dovsg.sim.trials``)."""
+    points = map_points(memory, run)
+    return lambda gt_id: points(gt_id) is not None
+
+
+def map_points(memory: Path, run: Path) -> Callable[[str], Any]:
+    """``points(gt_id)``: the voxel centres of the initial map's object for the instance (as
+    :func:`known_in_map` matches them; the largest when several), or None."""
     from dovsg.memory import load_memory
 
     snap = load_memory(memory, 1, keyframes=False)
-    cents = [(o.label, o.centroid()) for o in snap.objects if len(o.voxels)]
+    objs = [o for o in snap.objects if len(o.voxels)]
+    cents = [(o.label, o.centroid()) for o in objs]
     gt = json.loads((run / "gt" / "scene_graph.json").read_text(encoding="utf-8"))
     boxes = {
         n["id"]: (n["label"], np.asarray(n["bbox_min"]) - 0.05, np.asarray(n["bbox_max"]) + 0.05)
@@ -163,13 +171,27 @@ def known_in_map(memory: Path, run: Path) -> Callable[[str], bool]:
         if n.get("bbox_min") is not None
     }
 
-    def known(gt_id: str) -> bool:
-        if gt_id not in boxes:
-            return False
-        label, lo, hi = boxes[gt_id]
-        return any(lab == label and np.all(c >= lo) and np.all(c <= hi) for lab, c in cents)
+    memo: dict[str, Any] = {}
 
-    return known
+    def points(gt_id: str) -> Any:
+        if gt_id not in memo:
+            memo[gt_id] = _points(gt_id)
+        return memo[gt_id]
+
+    def _points(gt_id: str) -> Any:
+        if gt_id not in boxes:
+            return None
+        label, lo, hi = boxes[gt_id]
+        hits = [
+            o
+            for o, (lab, c) in zip(objs, cents, strict=True)
+            if lab == label and np.all(c >= lo) and np.all(c <= hi)
+        ]
+        if not hits:
+            return None
+        return max(hits, key=lambda o: len(o.voxels)).voxels.centres()
+
+    return points
 
 
 _VOXELS: dict[str, list[Any]] = {}
@@ -185,6 +207,19 @@ def _map_voxels(memory: Path) -> list[Any]:
     return _VOXELS[key]
 
 
+_FLOORS: dict[str, Any] = {}
+
+
+def _map_floor(memory: Path, cfg: Config) -> Any:
+    """The initial map's floor cells (the executor's free-space evidence), once per memory."""
+    from dovsg.eval.longterm.episode import floor_of
+
+    key = str(Path(memory).resolve())
+    if key not in _FLOORS:
+        _FLOORS[key] = floor_of(memory, cfg)
+    return _FLOORS[key]
+
+
 def ensure_trials(
     paths: Paths, room: str, seed: int, level: str, count: int, cfg: Config
 ) -> list[Path]:
@@ -193,8 +228,13 @@ def ensure_trials(
 
     room_id = f"{room}-s{seed}"
     run = paths.run(room_id)
-    known = known_in_map(paths.memory(room_id), run)
+    points = map_points(paths.memory(room_id), run)
+
+    def known(gt_id: str) -> bool:
+        return points(gt_id) is not None
+
     voxels = _map_voxels(paths.memory(room_id))
+    floor = _map_floor(paths.memory(room_id), cfg)
     out = []
     for k in range(count):
         trial = run / TRIAL_FOLDER / f"{level}-{k}" / "trial.json"
@@ -210,6 +250,8 @@ def ensure_trials(
                 first=k,
                 known=known,
                 nav_voxels=voxels,
+                nav_floor=floor,
+                nav_points=points,
             )
         out.append(trial)
     return out
@@ -234,6 +276,7 @@ __all__ = [
     "TrialKey",
     "ensure_trials",
     "known_in_map",
+    "map_points",
     "parse_levels",
     "prepare_room",
     "read_trial",
