@@ -456,6 +456,14 @@ class ChangeConfig:
         1.5, "ours", "... or within this many pixel footprints (z / f) at the voxel's depth"
     )
     removal_keep_radius_max_vox: int = param(4, "ours", "cap of that radius (4 cm at 1 cm)")
+    removal_disparity_noise_px: float = param(
+        0.16,
+        "ours: bench changes",
+        "seen through needs dz beyond this disparity noise in metres too (z^2 d / (f b)): 2 "
+        "sigma of a D4xx (0.08 px); at 3 m a fixed 2 cm removed 9.5k voxels of a fridge door "
+        "that had not moved; 0: off",
+    )
+    removal_stereo_baseline_m: float = param(0.095, "ours", "the depth camera's (D455: 95 mm)")
     min_detections_new: int = param(
         1,
         "ours",
@@ -519,6 +527,18 @@ class ChangeConfig:
         "moved_min_m when the only evidence is added voxels (a kept salt shaker seen from its "
         "other side shifted 4 cm); the simulator's minor moves are 5-20 cm",
     )
+    moved_max_in_place: float = param(
+        0.5,
+        "ours: bench changes",
+        "a kept object is not moved when, of its old voxels the views see through or measure "
+        "in place, this share is in place (a noisy fridge door's front layer seen through)",
+    )
+    moved_added_only_extent: float = param(
+        0.25,
+        "ours: bench changes",
+        "... and at least this share of the object's largest extent (a 30 cm box on a shelf "
+        "seen from its other side 'moved' 5.5 cm in 5 of 60 kitchen trials)",
+    )
     in_place_tolerance_m: float = param(
         0.03, "ours", "a stored voxel is measured in place when a view's depth there is this close"
     )
@@ -555,6 +575,56 @@ class ChangeConfig:
         "ours: bench changes",
         "update views are lifted up to this depth (scan.depth_max_m = 2 m is the hand-held "
         "scan's; a robot stop sees changed objects at 2.5-3 m: 6 of 18 kitchen trials)",
+    )
+    pose_refine: bool = param(
+        True,
+        "ours: bench changes",
+        "re-refine each stop's relocalised pose by point-to-plane ICP against every keyframe "
+        "that sees it (stops 0.7-3.6 deg off made the fridge, shelf and cabinet 'move')",
+    )
+    pose_refine_distances_m: list[float] = param(
+        [0.10, 0.05, 0.025],
+        "ours",
+        "coarse-to-fine correspondence distances (3.6 deg at 2 m is 12 cm; 4 cm ICP missed it)",
+    )
+    pose_refine_scales: list[int] = param(
+        [0, 0, 0],
+        "ours",
+        "reloc.icp_voxel_sizes_m index of the target at each distance (4 cm planes: 0.1-0.2 deg "
+        "as with 2 cm at the last two, 1 s per stop instead of 4-9 s at load 5)",
+    )
+    pose_refine_iterations: int = param(20, "ours", "ICP iterations per distance")
+    pose_refine_source_voxel_m: float = param(0.02, "ours", "the stop's points, voxelised")
+    pose_refine_source_points: int = param(
+        5000, "ours", "seeded subset of them (poses within 0.1 deg of 60k points)"
+    )
+    pose_refine_pixel_stride: int = param(2, "ours", "pixel stride before voxelising")
+    pose_refine_depth_max_m: float = param(4.0, "ours", "as reloc.depth_max_m")
+    pose_refine_box_margin_m: float = param(0.3, "ours", "target = stored points in this box")
+    pose_refine_min_kf_points: int = param(20, "ours", "a keyframe joins with this many there")
+    pose_refine_min_gain: float = param(
+        0.012,
+        "ours: bench changes",
+        "keep the correction when the share of stop points within the last distance of the "
+        "map rises this much (kitchen stops 0.7-3.6 deg off: +0.017 to +0.26; stops within "
+        "0.2 deg: -0.004 to +0.007)",
+    )
+    pose_refine_max_correction_m: float = param(0.25, "ours", "larger corrections: divergence")
+    pose_refine_max_correction_deg: float = param(8.0, "ours", "... the same in rotation")
+    pose_check_min_moved: int = param(
+        4,
+        "ours: bench changes",
+        "this many independent objects 'moved' by one rigid transform is a stop pose error: "
+        "the update is refused (a trial changes one object and its side effects)",
+    )
+    pose_check_max_shift_m: float = param(
+        0.3, "ours", "only shifts up to this count (3.6 deg at 4 m: 25 cm)"
+    )
+    pose_check_residual_m: float = param(
+        0.06,
+        "ours",
+        "largest centroid residual of that rigid fit (centroids of partly re-observed objects "
+        "follow the surfaces seen, a few cm)",
     )
 
 

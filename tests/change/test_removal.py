@@ -124,7 +124,7 @@ def test_each_voxel_uses_its_own_depth_not_the_front_most() -> None:
 
 def test_colour_rule_and_thresholds() -> None:
     # the method's rule alone (the keep band below would keep voxels 1.5 cm off a surface)
-    th = replace(RemovalThresholds.of(Config()), keep_radius_vox=-1)
+    th = replace(RemovalThresholds.of(Config()), keep_radius_vox=-1, disparity_noise_px=0.0)
     centres, colours = _column([1.0], (0.5, 0.5, 0.5))
     same, other = (128, 128, 128), (250, 20, 20)
     # dz 1.5 cm: deleted only when the colour changed too
@@ -155,6 +155,7 @@ def test_masked_and_invalid_pixels_never_delete() -> None:
 def test_object_deleted_only_past_the_fraction() -> None:
     cfg = Config()
     cfg.change.removal_keep_radius_vox = -1  # the method's rule alone, voxel by voxel
+    cfg.change.removal_disparity_noise_px = 0.0
     zs = [1.005 + 0.01 * k for k in range(4)]  # voxel centres 1.005 .. 1.035 m
     keys = VoxelSet.from_points(np.array([[0.0, 0.0, z] for z in zs]), size=SIZE).keys
     near = ObjectMap()
@@ -176,3 +177,17 @@ def test_keep_band_spares_voxels_at_the_observed_surface() -> None:
     assert not obsolete_in_view(centres, colours, _plane_view(1.015, (250, 20, 20)), th)[0]
     # 6 cm behind is beyond the band at 1 m (1.5 footprints = 3 cm): gone
     assert obsolete_in_view(centres, colours, _plane_view(1.06, (128, 128, 128)), th)[0]
+
+
+def test_far_voxels_need_a_gap_beyond_the_depth_noise() -> None:
+    """Stereo depth noise grows with z^2: at 3 m (f = 50 px here) a 10 cm gap is noise."""
+    th = replace(RemovalThresholds.of(Config()), keep_radius_vox=-1)
+    assert th.disparity_noise_px > 0
+    noise_3m = float(th.depth_noise_m(np.array([3.0]), 50.0)[0])
+    assert noise_3m == pytest.approx(th.disparity_noise_px * 9 / (50 * th.stereo_baseline_m))
+    centres, colours = _column([3.0], (0.5, 0.5, 0.5))
+    grey = (128, 128, 128)
+    assert not obsolete_in_view(centres, colours, _plane_view(3.0 + 0.9 * noise_3m, grey), th)[0]
+    assert obsolete_in_view(centres, colours, _plane_view(3.0 + 1.1 * noise_3m, grey), th)[0]
+    off = replace(th, disparity_noise_px=0.0)  # the method's fixed 2 cm
+    assert obsolete_in_view(centres, colours, _plane_view(3.0 + 0.9 * noise_3m, grey), off)[0]

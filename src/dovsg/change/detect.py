@@ -176,7 +176,10 @@ def detect_changes(
             # added voxels alone (nothing seen through, no re-identification) also come from
             # seeing a kept object's other side: a salt shaker "moved" 4 cm that way (ours)
             weak = oid not in reidentified and removed < cfg.moved_removed_fraction * len(a.voxels)
-            least = cfg.moved_min_added_only_m if weak else cfg.moved_min_m
+            least = cfg.moved_min_m
+            if weak:  # the other side of a large object shifts its centroid more (ours)
+                extent = float(np.max(np.subtract(*a.voxels.bounds()[::-1])))
+                least = max(cfg.moved_min_added_only_m, cfg.moved_added_only_extent * extent)
             if shift > least and strong:
                 out.append(
                     Change(

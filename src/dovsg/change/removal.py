@@ -42,6 +42,14 @@ class RemovalThresholds:
     window_px: int
     keep_footprints: float
     keep_radius_max_vox: int
+    disparity_noise_px: float = 0.0
+    stereo_baseline_m: float = 0.0
+
+    def depth_noise_m(self, z: NDArray[np.float64], fx: float) -> NDArray[np.float64]:
+        """Stereo depth noise at depth ``z`` (disparity noise x z^2 / (f b)); 0 when off."""
+        if self.disparity_noise_px <= 0 or self.stereo_baseline_m <= 0:
+            return np.zeros_like(z)
+        return self.disparity_noise_px * z * z / (fx * self.stereo_baseline_m)
 
     @classmethod
     def of(cls, cfg: Config) -> RemovalThresholds:
@@ -59,6 +67,8 @@ class RemovalThresholds:
             c.removal_window_px,
             c.removal_keep_footprints,
             c.removal_keep_radius_max_vox,
+            c.removal_disparity_noise_px,
+            c.removal_stereo_baseline_m,
         )
 
 
@@ -102,7 +112,12 @@ def obsolete_in_view(
     dz = nearest[v, u].astype(np.float64) - z[idx]
     observed = view.rgb[v, u].astype(np.float32) / np.float32(255.0)
     cdist = np.linalg.norm(observed - colours[idx], axis=1)
-    gone = (dz > th.delta_z_m) | ((dz > th.delta_z_colour_m) & (cdist > th.delta_colour))
+    # ours: a stereo camera's depth noise grows with z^2 (1.8 cm at 2 m, 3.9 cm at 3 m for a
+    # D455 at 320x240): the fixed gaps are the method's at close range, noise sets them beyond
+    noise = th.depth_noise_m(z[idx], float(intr.fx))
+    gone = (dz > np.maximum(th.delta_z_m, noise)) | (
+        (dz > np.maximum(th.delta_z_colour_m, noise)) & (cdist > th.delta_colour)
+    )
     cand = idx[gone]
     if cand.size and th.keep_radius_vox >= 0:
         # ours: a voxel centre floats up to half a voxel off its surface, so at grazing angles

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from dovsg.change.detect import (
+    MOVED,
     Change,
     detect_changes,
     promote_contents,
@@ -43,6 +44,7 @@ from dovsg.change.observations import (
     relocaliser_for,
     stop_reloc_config,
 )
+from dovsg.change.pose_check import coherent_motion, refine_stops
 from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
@@ -57,8 +59,10 @@ from dovsg.change.update_rules import (
     carry_parts,
     drop_old_place,
     join_partly_moved,
+    keep_measured_in_place,
     merge_new_duplicates,
     observed_in_place_shares,
+    reidentify_slid_parts,
     restore_merged,
     seen_empty_shares,
     split_local,
@@ -150,6 +154,12 @@ def update_objects(
     lost = [o for o in objects if o.id not in new_map]
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
     renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
+    slid = reidentify_slid_parts(
+        [o for o in lost if o.id not in renames.values()],
+        [new_map[c] for c in created if c not in renames],
+        cfg.change,
+    )
+    renames.update(slid)
     created = [c for c in created if c in renames or not absorb_resighted(new_map, c, before, cfg)]
     # how much of each new object's place the stored views saw empty: an object there now
     # appeared; one whose place no stored view saw was only found (no evidence of a change)
@@ -209,6 +219,7 @@ def update_objects(
         cfg.change,
         found_only,
     )
+    changes = keep_measured_in_place(changes, new_map, objects, views, cfg)
     changes = [drop_old_place(new_map, objects, c) for c in changes]
     t3 = time.perf_counter()
     return ObjectUpdate(
@@ -272,6 +283,12 @@ def plan_update(
     if failure is not None:
         report = change_report(version_from, None, [], reloc_summary(summaries), SceneGraph())
         raise UpdateRefused(f"update refused, memory unchanged: {failure}", report)
+    db = getattr(relocaliser, "database", None)
+    if cfg.change.pose_refine and db is not None:
+        posed, refined = refine_stops(posed, [len(o.views) for o in observations], db, cfg.change)
+        for summary, ref in zip(summaries, refined, strict=True):
+            summary["pose_refinement"] = ref
+    t_refine = time.perf_counter()
     perceivers: list[FramePerception] = []
     for obs in observations:
         if obs.perceive is None:
@@ -281,6 +298,18 @@ def plan_update(
         objects, posed, perceivers, cfg, held=list(held.values()), keyframes=stored_views
     )
     upd.changes = carry_parts(upd.changes, upd.objects, objects, graph)
+    rigid = coherent_motion(_independent_moves(upd.changes, graph), cfg.change)
+    if rigid is not None:
+        reloc = reloc_summary(summaries)
+        reloc["ok"] = False
+        reloc["pose_check"] = rigid
+        report = change_report(version_from, None, [], reloc, SceneGraph())
+        raise UpdateRefused(
+            f"update refused, memory unchanged: {len(rigid['objects'])} objects moved by one "
+            f"rigid transform ({rigid['rotation_deg']} deg, residual <= "
+            f"{rigid['max_residual_m']} m): the stop's pose is wrong",
+            report,
+        )
     upd.changed_ids = changed_object_ids(objects, upd.objects)
     version = version_from + 1
     t_map = time.perf_counter()
@@ -293,10 +322,32 @@ def plan_update(
     still_held = {k: v for k, v in held.items() if k not in upd.objects}
     seconds = {
         "relocalisation": t_reloc - t0,
+        "pose_refinement": t_refine - t_reloc,
         **upd.seconds,
         "graph": t_graph - t_map,
     }
     return PlannedUpdate(upd, new_graph, report, posed, still_held, seconds)
+
+
+def _independent_moves(
+    changes: Sequence[Change], graph: SceneGraph
+) -> list[tuple[str, list[float], list[float]]]:
+    """(object, old centroid, new centroid) of the moved objects that did not move with a
+    moved parent (contents on a carried tray, a drawer's handle)."""
+    moved = {c.object for c in changes if c.kind == MOVED}
+    out = []
+    for c in changes:
+        edge = graph.edges.get(c.object)
+        if (
+            c.kind != MOVED
+            or c.old_centroid is None
+            or c.new_centroid is None
+            or "carried_by" in c.evidence
+            or (edge is not None and edge.parent in moved)
+        ):
+            continue
+        out.append((c.object, list(c.old_centroid), list(c.new_centroid)))
+    return out
 
 
 def update_memory(

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dovsg.change.detect import (
     MOVED,
@@ -22,7 +23,7 @@ from dovsg.change.removal import (
     seen_empty_before,
 )
 from dovsg.config import ChangeConfig, Config
-from dovsg.geometry.voxels import sorted_lookup
+from dovsg.geometry.voxels import point_keys, sorted_lookup
 from dovsg.graph.scene_graph import SceneGraph
 from dovsg.mapping.fusion import absorb
 from dovsg.mapping.objects import MapObject, ObjectMap
@@ -75,6 +76,77 @@ def observed_in_place_shares(
         o.id: float(hit[starts[k] : starts[k + 1]].mean()) if len(o.voxels) else 0.0
         for k, o in enumerate(objects)
     }
+
+
+def keep_measured_in_place(
+    changes: list[Change],
+    new_map: ObjectMap,
+    old: ObjectMap,
+    views: Sequence[RGBDFrame],
+    cfg: Config,
+) -> list[Change]:
+    """Undo a move whose only evidence is seen-through voxels of an object the views still
+    measure in place (ours).
+
+    The scan's depth noise maps a large surface as a slab several centimetres thick; a
+    nearer, cleaner view sees through its front layer (a fridge door lost 9.5k of 38k voxels
+    and was reported moved). Of the old voxels a view either sees through or measures in
+    place (within ``change.in_place_tolerance_m``), an object that really moved has few in
+    place; one with at least ``change.moved_max_in_place`` of them stays as it was.
+    """
+    c = cfg.change
+    out = []
+    for ch in changes:
+        a = old.objects.get(ch.object)
+        removed = int(ch.evidence.get("voxels_removed", 0))
+        if ch.kind != MOVED or a is None or ch.evidence.get("reidentified") or removed == 0:
+            out.append(ch)
+            continue
+        share = observed_in_place_shares([a], views, c.in_place_tolerance_m)[a.id]
+        in_place = share * len(a.voxels)
+        ratio = in_place / max(in_place + removed, 1.0)
+        # furniture does not wander: a large whole object "moved" by partial removal is a
+        # surface the scan mapped thick or a pose residual (a fridge, 4 kitchen trials)
+        # (a part too, a fridge door, unless the move added voxels: a drawer front joined)
+        added = int(ch.evidence.get("voxels_added", 0))
+        furniture = _extent(a) > c.reid_unseen_max_extent_m and (
+            not a.is_part or added < c.moved_added_fraction * removed
+        )
+        if ratio < c.moved_max_in_place and not furniture:
+            out.append(replace(ch, evidence={**ch.evidence, "in_place": round(ratio, 3)}))
+            continue
+        if ch.object in new_map:
+            new_map.remove(ch.object)
+        new_map.add(replace(a, label_votes=dict(a.label_votes), meta=dict(a.meta)))
+    return out
+
+
+def reidentify_slid_parts(
+    lost: Sequence[MapObject], created: Sequence[MapObject], cfg: ChangeConfig
+) -> dict[str, str]:
+    """New id -> old id for a lost part and a new part of the same label beside it (ours).
+
+    An opened drawer loses more than half its voxels (deleted) while the front seen 0.2-0.4 m
+    out carries features of a different crop (cosine 0.75 < ``reid_visual_min``): it slid,
+    it did not vanish and appear. A new part whose centroid lies within
+    ``partial_move_reach_m`` of the lost part's box takes its id (the nearest first).
+    """
+    out: dict[str, str] = {}
+    taken: set[str] = set()
+    for old in (o for o in lost if o.is_part and len(o.voxels)):
+        lo, hi = old.voxels.bounds()
+        best, best_d = None, np.inf
+        for new in created:
+            if new.id in taken or not new.is_part or new.label != old.label or not len(new.voxels):
+                continue
+            centre = new.centroid()
+            gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(lo - centre, centre - hi))))
+            if gap <= cfg.partial_move_reach_m and gap < best_d:
+                best, best_d = new, gap
+        if best is not None:
+            out[best.id] = old.id
+            taken.add(best.id)
+    return out
 
 
 def join_partly_moved(
@@ -295,16 +367,82 @@ def absorb_resighted(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
     return True
 
 
-def carry_parts(
-    changes: list[Change], objects: ObjectMap, old: ObjectMap, graph: SceneGraph
-) -> list[Change]:
-    """A part reported removed whose owner moved moved with it (ours: a drawer's handle).
+def opening_shift(
+    old: MapObject, new: MapObject, shift: NDArray[np.float64], reach_m: float
+) -> NDArray[np.float64]:
+    """The translation of a moved part along its horizontal centroid shift that lays most of
+    its old voxels onto its new ones (ours: a drawer slides along one axis).
 
-    The handle's old voxels are seen through when the drawer opens, but the handle is too
-    small to be re-detected reliably; it keeps its id and follows its owner's translation
-    (the owner's centroid shift, an estimate: only the owner's observed side is kept).
+    The centroid shift mixes the pull with what the views saw of the part (only its observed
+    side is kept), so a handle carried by it landed inside the opened drawer. Steps of one
+    voxel up to ``reach_m``; the centroid shift itself when no step overlaps.
+    """
+    flat = np.array([shift[0], shift[1], 0.0])
+    norm = float(np.linalg.norm(flat))
+    if norm < 1e-6 or not len(old.voxels) or not len(new.voxels):
+        return shift
+    axis = flat / norm
+    size = old.voxels.size
+    centres = old.voxels.centres()
+    target = np.sort(new.voxels.keys)
+    best, best_hits = shift, 0
+    for t in np.arange(size, reach_m + size / 2, size):
+        keys = np.sort(point_keys(centres + t * axis, size))
+        hits = int(np.isin(keys, target, assume_unique=False).sum())
+        if hits > best_hits:
+            best, best_hits = t * axis, hits
+    return np.asarray(best, dtype=np.float64)
+
+
+def carry_parts(
+    changes: list[Change],
+    objects: ObjectMap,
+    old: ObjectMap,
+    graph: SceneGraph,
+    reach_m: float = 0.8,
+) -> list[Change]:
+    """Parts of a moved owner move with it (ours: a drawer's handle).
+
+    The handle's old voxels are seen through when the drawer opens (reported removed), or
+    hidden behind the drawer's front pulled towards the camera (no change at all); it is too
+    small to be re-detected reliably. It keeps its id and follows the owner's opening
+    translation (:func:`opening_shift`). A part that stayed in the map unchanged is carried
+    only when its owner is itself a part (a drawer or a door carries its handle; a large
+    object "moved" by a pose error does not drag its doors along).
     """
     moved = {c.object: c for c in changes if c.kind == MOVED}
+    reported = {c.object for c in changes}
+    shifts: dict[str, NDArray[np.float64]] = {}
+
+    def owner_shift(owner: Change) -> NDArray[np.float64] | None:
+        if owner.old_centroid is None or owner.new_centroid is None:
+            return None
+        if owner.object not in shifts:
+            shift = np.subtract(owner.new_centroid, owner.old_centroid).astype(np.float64)
+            a, b = old.objects.get(owner.object), objects.objects.get(owner.object)
+            if a is not None and b is not None and a.is_part:
+                shift = opening_shift(a, b, shift, reach_m)
+            shifts[owner.object] = shift
+        return shifts[owner.object]
+
+    def carried(part: MapObject, owner: Change, change: Change | None) -> Change | None:
+        shift = owner_shift(owner)
+        if shift is None:
+            return None
+        move = np.eye(4)
+        move[:3, 3] = shift
+        moved_part = replace(part, voxels=part.voxels.transformed(move), meta=dict(part.meta))
+        objects.add(moved_part)
+        evidence = {**(change.evidence if change else {}), "carried_by": owner.object}
+        return Change(
+            part.id,
+            part.label,
+            MOVED,
+            part.centroid().tolist(),
+            moved_part.centroid().tolist(),
+            evidence,
+        )
+
     out = []
     for c in changes:
         edge = graph.edges.get(c.object)
@@ -318,23 +456,31 @@ def carry_parts(
             or edge is None
             or edge.relation.value != "belong"
             or c.object in objects
-            or owner.old_centroid is None
-            or owner.new_centroid is None
         ):
             out.append(c)
             continue
-        move = np.eye(4)
-        move[:3, 3] = np.subtract(owner.new_centroid, owner.old_centroid)
-        carried = replace(part, voxels=part.voxels.transformed(move), meta=dict(part.meta))
-        objects.add(carried)
-        out.append(
-            replace(
-                c,
-                kind=MOVED,
-                new_centroid=carried.centroid().tolist(),
-                evidence={**c.evidence, "carried_by": owner.object},
-            )
-        )
+        got = carried(part, owner, c)
+        out.append(got if got is not None else c)
+    for pid, edge in graph.edges.items():
+        owner = moved.get(edge.parent)
+        part, now = old.objects.get(pid), objects.objects.get(pid)
+        if (
+            owner is None
+            or edge.relation.value != "belong"
+            or pid in reported
+            or part is None
+            or now is None
+            or not part.is_part
+            or not getattr(old.objects.get(owner.object), "is_part", False)
+            or not np.array_equal(now.voxels.keys, part.voxels.keys)
+        ):
+            continue
+        objects.remove(pid)
+        got = carried(part, owner, None)
+        if got is None:
+            objects.add(now)
+        else:
+            out.append(got)
     return out
 
 

@@ -65,9 +65,16 @@ def bench_changes(
     json_out: Path = typer.Option(
         Path("benchmarks/results/changes.json"), "--json", help="Result JSON (Markdown beside)."
     ),
-    rooms: str = typer.Option("kitchen", help="Comma-separated room types (one scan + map each)."),
+    rooms: str = typer.Option(
+        "kitchen,living_room,office,bedroom",
+        help="Comma-separated room types (one scan + map each, reused from --work-dir).",
+    ),
     levels: str = typer.Option("minor,appearance,positional"),
-    trials: int = typer.Option(3, help="Trials per level and room (the paper: 20 per room)."),
+    trials: int = typer.Option(
+        13,
+        help="Trials per level and room (default: 4 rooms x 13 = 52 per level; the issue "
+        "asks >= 50; the paper ran 20 per room).",
+    ),
     frames: int = typer.Option(60, help="Frames per simulated scan."),
     width: int = typer.Option(320),
     height: int = typer.Option(240),
@@ -76,8 +83,14 @@ def bench_changes(
     keyframe_stride: int = typer.Option(
         1, help="Map every n-th scan frame (1: 20 keyframes of 60 miss small objects)."
     ),
+    only: str = typer.Option(
+        "", help="Comma-separated trials to run alone (level-k or room/level-k): diagnosis."
+    ),
 ) -> None:
-    """SCDA per level on simulated rooms (oracle perception), false changes per update."""
+    """SCDA per level on simulated rooms (oracle perception), false changes per update.
+
+    Scans, memories and trials are cached in --work-dir: a first run also scans and maps each
+    room and draws its trials (~15 s per trial here), a later one only updates."""
     from dovsg.eval.benchio import bench_document, write_bench
     from dovsg.eval.change_bench import markdown, run_change_bench
 
@@ -94,11 +107,13 @@ def bench_changes(
         work_dir,
         progress=lambda m: err_console.print(m),
         keyframe_stride=keyframe_stride,
+        only=[t for t in only.split(",") if t],
     )
     results["command"] = (
         f"dovsg bench changes --keyframe-stride {keyframe_stride} --rooms {rooms} "
         f"--levels {levels} --trials {trials} "
         f"--frames {frames} --width {width} --height {height} --seed {seed} --json {json_out}"
+        + (f" --only {only}" if only else "")
     )
     doc = bench_document("changes", results, cfg)
     write_bench(json_out, doc, markdown(results))

@@ -60,8 +60,10 @@ def run_change_bench(
     work_dir: Path | None,
     progress: Callable[[str], None] = lambda m: None,
     keyframe_stride: int | None = None,
+    only: Sequence[str] = (),
 ) -> dict[str, Any]:
-    """``keyframe_stride``: map every n-th scan frame (default ``scan.keyframe_stride``)."""
+    """``keyframe_stride``: map every n-th scan frame (default ``scan.keyframe_stride``);
+    ``only``: run just these trials (``room/level-k`` or ``level-k``), for diagnosis."""
     from dovsg.change.bootstrap import init_memory
     from dovsg.change.observations import read_observations, relocaliser_for
     from dovsg.change.update import UpdateRefused, plan_update
@@ -96,6 +98,8 @@ def run_change_bench(
             gt_before = SceneGraph.read(run / "gt" / "scene_graph.json")
             for level in levels:
                 for trial in _trial_dirs(run, level, trials, seed, cfg):
+                    if only and not {trial.name, f"{room}/{trial.name}"} & set(only):
+                        continue
                     change = trial / "change"
                     truth = _read_json(change / "change.json")
                     t0 = time.perf_counter()
@@ -132,6 +136,10 @@ def run_change_bench(
                             for c in plan.report["changes"]
                         ]
                         rec["found"] = len(plan.report.get("found", []))
+                        rec["pose_refinement"] = [
+                            o.get("pose_refinement")
+                            for o in plan.report["relocalisation"]["observations"]
+                        ]
                         rec["seconds"] = {k: round(v, 3) for k, v in plan.seconds.items()}
                     rec.update(score.to_dict())
                     rec["sga"] = sga.to_dict()
