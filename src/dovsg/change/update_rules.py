@@ -370,27 +370,34 @@ def absorb_resighted(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
 def opening_shift(
     old: MapObject, new: MapObject, shift: NDArray[np.float64], reach_m: float
 ) -> NDArray[np.float64]:
-    """The translation of a moved part along its horizontal centroid shift that lays most of
-    its old voxels onto its new ones (ours: a drawer slides along one axis).
+    """The horizontal translation of a moved part that lays most of its old voxels onto its
+    new ones (ours: a drawer slides along one axis).
 
     The centroid shift mixes the pull with what the views saw of the part (only its observed
-    side is kept), so a handle carried by it landed inside the opened drawer. Steps of one
-    voxel up to ``reach_m``; the centroid shift itself when no step overlaps.
+    side is kept), so a handle carried by it landed inside the opened drawer. Candidate axes:
+    the centroid shift's horizontal direction and the part's two horizontal principal axes
+    (a drawer's box is aligned with its slide), each turned to agree with the shift; steps of
+    one voxel up to ``reach_m``. The centroid shift itself when no step overlaps.
     """
     flat = np.array([shift[0], shift[1], 0.0])
     norm = float(np.linalg.norm(flat))
     if norm < 1e-6 or not len(old.voxels) or not len(new.voxels):
         return shift
-    axis = flat / norm
-    size = old.voxels.size
     centres = old.voxels.centres()
+    xy = centres[:, :2] - centres[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    # the principal axes first: the centroid's direction must overlap strictly better
+    axes = [np.array([v[0], v[1], 0.0]) for v in vecs.T[::-1]] + [flat / norm]
+    size = old.voxels.size
     target = np.sort(new.voxels.keys)
     best, best_hits = shift, 0
-    for t in np.arange(size, reach_m + size / 2, size):
-        keys = np.sort(point_keys(centres + t * axis, size))
-        hits = int(np.isin(keys, target, assume_unique=False).sum())
-        if hits > best_hits:
-            best, best_hits = t * axis, hits
+    for axis in axes:
+        axis = axis if float(axis @ flat) >= 0 else -axis
+        for t in np.arange(size, reach_m + size / 2, size):
+            keys = point_keys(centres + t * axis, size)
+            hits = int(np.isin(keys, target).sum())
+            if hits > best_hits:
+                best, best_hits = t * axis, hits
     return np.asarray(best, dtype=np.float64)
 
 
