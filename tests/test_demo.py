@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from dovsg.config import Config
@@ -21,8 +22,16 @@ class Recorder:
 
 @pytest.mark.slow
 def test_demo_end_to_end_on_a_small_room(tmp_path):
+    # the plain trial draw (the executable one finds no trial on a map this sparse) and no
+    # executor: the fallback path of the demo
     opts = DemoOptions(
-        frames=24, width=320, height=240, keyframe_stride=2, execute=False, trial_draws=1
+        frames=24,
+        width=320,
+        height=240,
+        keyframe_stride=2,
+        execute=False,
+        trial_draws=1,
+        executable_trial=False,
     )
     listener = Recorder()
     path, report = run_demo(Config(), tmp_path / "runs", opts, listener)
@@ -92,3 +101,41 @@ def test_names_by_class_tells_colour_qualified_names():
 
     assert names_by_class(trial(("cup", "cup"), ("apple", "apple")))
     assert not names_by_class(trial(("cup", "cup"), ("pepper", "green pepper")))
+
+
+def _two_rooms():
+    """A 2 m x 1 m grid (5 cm cells): room A (x < 0.95 m), a wall, room B (x > 1.05 m); the
+    cells next to the wall are free but not turn-safe."""
+    from dovsg.navigation.grid import OccupancyGrid, RobotMasks
+
+    blocked = np.zeros((20, 40), dtype=bool)
+    blocked[:, 19:21] = True
+    grid = OccupancyGrid(np.zeros(2), 0.05, blocked, ~blocked)
+    free = ~blocked
+    turn = free.copy()
+    turn[:, 17:23] = False
+    return RobotMasks(grid, free, turn)
+
+
+def test_reaching_starts_moves_the_start_into_the_targets_component():
+    from dovsg.demo.start import goal_components, reaching_starts
+
+    masks = _two_rooms()
+    in_b = np.array([[1.6, 0.5, 0.9], [1.7, 0.6, 0.9]])
+    also_b = np.array([[1.9, 0.1]])
+    in_a = np.array([[0.2, 0.5]])
+    assert len(goal_components(masks, in_b, 0.3)) == 1
+    assert goal_components(masks, in_a, 0.3) != goal_components(masks, in_b, 0.3)
+    # from room A: the starts are in room B, nearest to the preferred place first
+    starts = reaching_starts(masks, [in_b, also_b], (0.5, 0.5), 0.3)
+    assert len(starts) == 20 and np.all(starts[:, 0] > 1.05)
+    d = np.linalg.norm(starts - [0.5, 0.5], axis=1)
+    assert np.all(np.diff(d) >= -1e-9)
+    assert masks.turn_free[tuple(masks.grid.cell_of(starts[0]))]
+    # a preferred start that already reaches everything is kept, first
+    ok = reaching_starts(masks, [in_b, also_b], (1.52, 0.52), 0.3)
+    assert np.allclose(ok[0], (1.52, 0.52))
+    # targets in both rooms: no single start serves them
+    assert len(reaching_starts(masks, [in_a, in_b], (0.5, 0.5), 0.3)) == 0
+    # a goal must be turn-safe and within the distance: none lies 0.1 m from the wall
+    assert not goal_components(masks, np.array([[1.0, 0.5]]), 0.1)

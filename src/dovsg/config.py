@@ -679,6 +679,13 @@ class NavigationConfig:
         "floor evidence: cells this close to unseen space are not trusted (depth noise put floor "
         "samples 5-8 cm into the kitchen wall; the arm hit it at 1.02 m)",
     )
+    floor_hole_max_m2: float = param(
+        0.5,
+        "ours",
+        "floor evidence: an unseen patch this small, enclosed by seen floor or mapped objects, "
+        "is floor a chair or table hid from the keyframes (kitchen: 0.1-0.5 m2 patches split "
+        "the free space and the demo's start reached no goal near the can); 0 turns it off",
+    )
     safety_margin_m: float = param(
         0.03, "ours", "added to the base's radius (whole band): map error and drift between fixes"
     )

@@ -60,3 +60,29 @@ def test_floor_evidence_replaces_the_map_extent() -> None:
     assert seen.blocked[int(table[0]), int(table[1])]  # the table top is an obstacle
     _, free = layered_traversable([_table()], [BandRadius(0.0, 2.0, 0.2)], cfg, floor_xy=floor)
     assert free[int(start[0]), int(start[1])] and not free[int(hole[0]), int(hole[1])]
+
+
+def test_small_enclosed_floor_shadows_count_as_seen_and_nothing_else_does() -> None:
+    cfg = NavigationConfig()
+    floor = np.stack(
+        np.meshgrid(np.arange(0.025, 4.0, 0.05), np.arange(0.025, 3.0, 0.05)), axis=-1
+    ).reshape(-1, 2)
+    x, y = floor[:, 0], floor[:, 1]
+    shadow = (x > 0.5) & (x < 0.9) & (y > 0.5) & (y < 0.9)  # 0.16 m2, ringed by floor
+    big = (x > 2.0) & (x < 3.0) & (y > 0.5) & (y < 1.5)  # 1 m2: more than a chair hides
+    edge = (x > 3.7) & (y > 2.0)  # open to the grid's edge (a wall's corner)
+    seen = floor[~(shadow | big | edge)]
+    grid = build_grid([], cfg, floor_xy=seen)
+
+    def blocked(p: tuple[float, float]) -> bool:
+        rc = grid.cell_of(p)
+        return bool(grid.blocked[int(rc[0]), int(rc[1])])
+
+    assert not blocked((0.7, 0.7))  # the shadow is floor
+    assert blocked((2.5, 1.0)) and blocked((3.9, 2.9))  # unknown stays an obstacle
+    # a mapped object in a filled shadow still blocks its cells
+    box = VoxelSet.from_points(np.array([[0.71, 0.71, 0.5], [0.72, 0.72, 0.5]]), size=0.01)
+    cfg_k1 = NavigationConfig(min_voxels_per_cell=1)
+    assert build_grid([box], cfg_k1, floor_xy=seen).blocked[tuple(grid.cell_of((0.715, 0.715)))]
+    off = build_grid([], NavigationConfig(floor_hole_max_m2=0.0), floor_xy=seen)
+    assert off.blocked[tuple(off.cell_of((0.715, 0.715)))]

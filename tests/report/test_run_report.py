@@ -62,11 +62,14 @@ def test_task_outcomes_without_a_log_are_unknown_and_verdicts_win():
 
 
 def test_detected_changes_and_status():
-    reports = [
-        None,
-        {"version_to": 2, "changes": [{"object": "o3", "label": "cup", "kind": "moved"}]},
-        {"version_to": 3, "changes": []},
-    ]
+    moved = {
+        "object": "o3",
+        "label": "cup",
+        "kind": "moved",
+        "old_centroid": [0.1234, 0.5, 0.8],
+        "new_centroid": [1.0, -2.0, 0.75],
+    }
+    reports = [None, {"version_to": 2, "changes": [moved]}, {"version_to": 3, "changes": []}]
     det = detected_changes(reports)
     assert det == [
         {
@@ -76,6 +79,8 @@ def test_detected_changes_and_status():
             "kind": "moved",
             "old_parent": None,
             "new_parent": None,
+            "old_xyz": [0.123, 0.5, 0.8],
+            "new_xyz": [1.0, -2.0, 0.75],
         }
     ]
     ok_tasks = task_outcomes(TASKS, PLAN, _episode(8))
@@ -103,6 +108,9 @@ def _doc(**over) -> dict:
                     "level": "positional",
                     "old_parent": "body:5",
                     "new_parent": "body:9",
+                    "old_parent_label": "shelf",
+                    "old_xyz": [1.0, 2.0, 0.5],
+                    "new_xyz": [-1.25, 0.0, 0.8],
                 }
             ],
             "detected": detected_changes(
@@ -150,7 +158,10 @@ def test_markdown_names_tasks_changes_versions_and_outputs():
     assert "**Status: partial.**" in md
     assert "| **2: Move the apple to the table.** | | **no** | | |" in md
     assert "| | Pick up apple | **no** | 2 | no path: blocked |" in md
-    assert "| apple (body:4) | moved | positional | body:5 | body:9 |" in md
+    row = "| apple (body:4) | moved | positional | shelf (body:5) at (1.00, 2.00, 0.50) "
+    assert row + "| body:9 at (-1.25, 0.00, 0.80) |" in md
+    assert "| apple (o3) | moved | 2 | - | - |" in md  # no parent, no position: a dash
+    assert "by the robot" not in md
     assert "Detected 1 of 1 applied changes; missed: none; false: none." in md
     assert "| 2 | 31 | 31 | 1 | update |" in md
     assert "![top view](top_view.png)" in md and "![graph after](g2.png)" in md
@@ -196,3 +207,12 @@ def test_markdown_numbers_different_reasons_of_the_tries():
     }
     text = report_markdown(doc)
     assert "| 2 | 1: no path: blocked; 2: not found: best match keys |" in text
+
+
+def test_markdown_lists_the_robots_own_changes_apart():
+    own = {"version": 4, "object": "o7", "label": "can", "kind": "removed", "by_robot": True}
+    doc = _doc()
+    doc["changes"]["detected"] = [*doc["changes"]["detected"], own]
+    md = report_markdown(doc)
+    assert "| can (o7) | removed (by the robot) | 4 | - | - |" in md
+    assert "listed, not scored" in md

@@ -36,6 +36,7 @@ def demo(
     runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="Where run folders go."),
     room: str = typer.Option("kitchen", help="kitchen | living_room | office | bedroom"),
     seed: int = typer.Option(0, help="Room seed."),
+    trial: int = typer.Option(0, help="Which executable trial of the seed to run."),
     frames: int = typer.Option(60, help="Frames of the simulated scan."),
     width: int = typer.Option(320, help="Image width."),
     height: int = typer.Option(240, help="Image height."),
@@ -59,6 +60,7 @@ def demo(
     opts = DemoOptions(
         room=room,
         seed=seed,
+        trial=trial,
         frames=frames,
         width=width,
         height=height,

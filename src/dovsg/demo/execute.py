@@ -36,10 +36,12 @@ class Execution:
     stops_xy: list[list[float]] | None = None  # where it observed
     error: str | None = None  # why the executor did not run (or stopped)
     seconds: dict[str, float] = field(default_factory=dict)
+    start: dict[str, Any] | None = None  # where the robot started, and why there
 
     def summary(self) -> dict[str, Any]:
         return {
             "mode": self.mode,
+            "start": self.start,
             "note": self.note,
             "ok": self.episode is not None and bool(self.episode.get("ok")),
             "error": self.error,
@@ -79,7 +81,16 @@ def execute_instruction(
     world = build_world(load_world(scenario.world_after))
     tracked: PathRecorder | None = None
     try:
-        robot, profile = place_robot(world, load_store_memory(memory), cfg, seed=seed)
+        drawn = scenario.trial.get("start")  # the executable draw's
+        mem = load_store_memory(memory)
+        robot, profile = place_robot(
+            world,
+            mem,
+            cfg,
+            start=None if drawn is None else (float(drawn[0]), float(drawn[1]), float(drawn[2])),
+            seed=seed,
+        )
+        robot, start = reaching_start(world, mem, scenario.trial, robot, profile, cfg, seed)
         tracked = PathRecorder(robot)
         episode = run_task(
             memory, tracked, scenario.trial["instruction"], cfg, work, profile=profile
@@ -103,6 +114,7 @@ def execute_instruction(
             path_xy=tracked.path,
             stops_xy=tracked.stops,
             seconds={"run": t_run - t0, "criteria": time.perf_counter() - t_run},
+            start=start,
         )
     except Exception as exc:  # the report says what failed; the demo goes on
         log.exception("the executor failed")
@@ -116,6 +128,77 @@ def execute_instruction(
         )
     finally:
         world.close()
+
+
+def reaching_start(
+    world: Any,
+    memory: Any,
+    trial: dict[str, Any],
+    robot: Any,
+    profile: Any,
+    cfg: Config,
+    seed: int = 0,
+) -> tuple[Any, dict[str, Any]]:
+    """The robot at a start from which the executor's masks (the memory's voxels and floor,
+    the robot's height profile) reach a goal near every target of the trial
+    (:mod:`dovsg.demo.start`): ``robot`` itself when it stands at one, else a new SimRobot at
+    the nearest such cell that is free in the true world. Returns it and what was done."""
+    import numpy as np
+
+    from dovsg.demo.start import reaching_starts
+    from dovsg.navigation import robot_masks
+    from dovsg.robot.base_motion import matrix_to_pose
+    from dovsg.robot.protocol import RobotError
+    from dovsg.sim.sim_robot import SimRobot
+
+    x, y, yaw = matrix_to_pose(robot.true_base_pose())
+    masks = robot_masks(
+        [o.voxels for o in memory.objects],
+        profile,
+        robot.description.base_radius_m,
+        cfg.navigation,
+        floor_xy=memory.floor_xy,
+    )
+    starts = reaching_starts(
+        masks, task_targets(world, memory, trial), (x, y), cfg.navigation.max_goal_distance_m
+    )
+    info: dict[str, Any] = {"drawn": [round(v, 3) for v in (x, y, yaw)], "moved_m": 0.0}
+    if not len(starts):
+        info["note"] = "no start reaches a goal near every target on the executor's masks"
+        return robot, info
+    if np.allclose(starts[0], (x, y)):
+        return robot, info
+    robot.remove()
+    for sx, sy in starts:
+        try:
+            moved = SimRobot(world, cfg=cfg, start=(float(sx), float(sy), yaw), seed=seed)
+        except RobotError:  # the map missed something where the base would stand
+            continue
+        info["used"] = [round(float(sx), 3), round(float(sy), 3), round(yaw, 3)]
+        info["moved_m"] = round(float(np.hypot(sx - x, sy - y)), 3)
+        info["note"] = (
+            "the drawn start reaches no goal near every target on the executor's masks "
+            "(the memory's floor evidence): moved to the nearest start that does"
+        )
+        return moved, info
+    raise RobotError("no start that reaches every target is free in the simulated world")
+
+
+def task_targets(world: Any, memory: Any, trial: dict[str, Any]) -> list[Any]:
+    """Per target of the trial (task 1's object and destination, task 2's): the points the
+    executor will plan to (:func:`dovsg.demo.start.target_points`); the true box for the
+    object task 2 finds moved (the memory has its old place)."""
+    from dovsg.demo.start import target_points
+
+    by_gt = {i.gt_id: i for i in world.instances}
+    out = []
+    for task in trial["tasks"]:
+        for key in ("object", "destination"):
+            gt = task[key]
+            lo, hi = world.aabb(by_gt[gt])
+            moved = gt == trial.get("modified_object")
+            out.append(target_points([] if moved else memory.objects, task[f"{key}_label"], lo, hi))
+    return out
 
 
 class PathRecorder:
@@ -170,4 +253,10 @@ def observe_task1(scenario: Scenario, memory: Path, cfg: Config, why: str) -> Ex
     )
 
 
-__all__ = ["Execution", "execute_instruction", "observe_task1"]
+__all__ = [
+    "Execution",
+    "execute_instruction",
+    "observe_task1",
+    "reaching_start",
+    "task_targets",
+]

@@ -46,7 +46,11 @@ class DemoOptions:
     height: int = 240
     keyframe_stride: int | None = None  # None: scan.keyframe_stride
     second_change: str = "minor"
-    trial_draws: int = 4  # see dovsg.demo.scenario.TRIAL_DRAWS
+    trial_draws: int = 4  # plain draws, see dovsg.demo.scenario.TRIAL_DRAWS
+    # the long-term benchmark's executable draw (with its start pose); plain draws only when
+    # it finds none
+    executable_trial: bool = True
+    trial: int = 0  # which executable trial of the seed (sim.trials: trial k of the seed)
     execute: bool = True  # False: skip the executor, observe task 1's stops directly
     recording: bool = True
     # the robot's observation images when the config leaves them at the description's size
@@ -160,14 +164,24 @@ def run_demo(
     with stages.run("scenario", "scene changes before task 1 (positional + second)", fatal=False):
         labels = {o.label for o in MemoryStore(mem_dir).load(1, keyframes=False).objects}
         scenario = make_scenario(
-            sim_dir, cfg, opt.seed, rec.path / "change", opt.second_change, labels, opt.trial_draws
+            sim_dir,
+            cfg,
+            opt.seed,
+            rec.path / "change",
+            opt.second_change,
+            labels,
+            opt.trial_draws,
+            memory=mem_dir if opt.executable_trial else None,
+            trial_index=opt.trial,
         )
         doc["instruction"] = scenario.trial["instruction"]
         doc["scenario"] = {
             "trial": str(scenario.trial_dir.relative_to(rec.path)),
             **scenario.choice,
         }
-        doc["changes"]["applied"] = [_applied_row(e) for e in scenario.applied]
+        doc["changes"]["applied"] = _name_parents(
+            [_applied_row(e) for e in scenario.applied], _gt_labels(sim_dir, scenario)
+        )
 
     execution = Execution(mode="none", note="no scenario to execute")
     with stages.run("tasks", "executing the two tasks with memory updates", fatal=False):
@@ -198,14 +212,18 @@ def run_demo(
     history = store.history()
     reports = [h.report if h.version > 1 else None for h in history]
     doc["memory"]["versions"] = [_version_row(h) for h in history]
-    doc["changes"]["detected"] = detected_changes(reports)
+    doc["changes"]["detected"] = _name_parents(detected_changes(reports), _map_labels(store))
+    own = _picked(execution.episode)  # the robot's own doing is no scene change
+    for row in doc["changes"]["detected"]:
+        if row["object"] in own:
+            row["by_robot"] = True
     with stages.run("changes", "scoring the detected changes against the applied", fatal=False):
         if scenario is not None and len(history) > 1:
             folders = _observed_folders(rec.path / "robot")
             if any(str(scenario.observations) in h.message for h in history):
                 folders += [p for p in sorted(scenario.observations.iterdir()) if p.is_dir()]
             doc["changes"]["score"] = _score_changes(
-                reader, indices, scenario, folders, store, [r for r in reports if r], cfg
+                reader, indices, scenario, folders, store, [r for r in reports if r], cfg, own
             )
     changed = {d["object"] for d in doc["changes"]["detected"]}
     with stages.run("pictures", "pictures: top view, changes, scene graphs", fatal=False):
@@ -259,6 +277,44 @@ def _applied_row(e: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def _picked(episode: dict[str, Any] | None) -> set[str]:
+    """Memory ids of the objects a Pick up of the episode took hold of."""
+    out: set[str] = set()
+    for sub in (episode or {}).get("subtasks", []):
+        if sub.get("action") == "Pick up":
+            out |= {a["target_id"] for a in sub.get("attempts", []) if a.get("ok")}
+    return out
+
+
+def _name_parents(rows: list[dict[str, Any]], names: dict[str, str]) -> list[dict[str, Any]]:
+    """Change rows with ``old_parent_label`` / ``new_parent_label`` where the id is known."""
+    for row in rows:
+        for side in ("old", "new"):
+            label = names.get(str(row.get(f"{side}_parent")))
+            if label is not None:
+                row[f"{side}_parent_label"] = label
+    return rows
+
+
+def _gt_labels(sim_dir: Path, scenario: Any) -> dict[str, str]:
+    """The simulator's node ids -> labels, before and after the changes."""
+    from dovsg.demo.scenario import read_json
+
+    out: dict[str, str] = {}
+    for path in (sim_dir / "gt" / "scene_graph.json", scenario.change_dir / "scene_graph.json"):
+        if path.is_file():
+            out.update({str(n["id"]): str(n["label"]) for n in read_json(path).get("nodes", [])})
+    return out
+
+
+def _map_labels(store: Any) -> dict[str, str]:
+    """Memory object ids -> labels over every version (a parent may be new or gone)."""
+    out: dict[str, str] = {}
+    for v in store.versions():
+        out.update({o.id: o.label for o in store.load(v, keyframes=False).objects})
+    return out
+
+
 def _version_row(h: Any) -> dict[str, Any]:
     rep = h.report or {}
     return {
@@ -287,9 +343,12 @@ def _score_changes(
     store: Any,
     reports: list[dict[str, Any]],
     cfg: Config,
+    own: set[str] | None = None,
 ) -> dict[str, Any]:
     """Detected / missed / false as ``dovsg bench changes`` counts them (over all updates);
-    the objects after are matched to the instances the ``observed`` folders saw."""
+    the objects after are matched to the instances the ``observed`` folders saw. Changes of
+    the objects in ``own`` (the robot picked them up: the update takes a held object out of
+    the map, then puts it where it was placed) are not scored."""
     from dovsg.eval.change_detection import match_objects, score_update
     from dovsg.io import open_dataset
 
@@ -302,7 +361,9 @@ def _score_changes(
             after[name] = vs if name not in after else after[name].union(vs)
     old_match = match_objects(store.load(1, keyframes=False).objects, before)
     new_match = match_objects(store.load(keyframes=False).objects, after)
-    reported = [c for rep in reports for c in rep.get("changes", [])]
+    reported = [
+        c for rep in reports for c in rep.get("changes", []) if c["object"] not in (own or set())
+    ]
     return score_update(reported, scenario.applied, old_match, new_match).to_dict()
 
 

@@ -12,6 +12,7 @@ task 1. Both changes go into one change folder (formats.md): ``world.json`` (aft
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,12 +23,15 @@ from dovsg.config import Config
 from dovsg.errors import DatasetError
 from dovsg.fsutil import atomic_write_json
 
+log = logging.getLogger(__name__)
+
 NEAR_TASK_M = 1.5  # ours: candidates for the second change stand this close to a task-1 place
 # ours: a trial names an object by colour + class when its class repeats (the oracle back end
 # has no colour features to ground that with), may pick an object wider than the gripper or
 # one the scan saw too little to map; the demo prefers, over up to this many draws, a trial
 # without any of these
 TRIAL_DRAWS = 4
+EXECUTABLE_FOLDER = "demo-trials"  # under the scan folder: the executable draw
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,48 @@ def _keep(src: Path, dst: Path) -> Path:
     return dst
 
 
+def by_class(draw: dict[str, Any]) -> bool:
+    """A trial filter (``sim.trials`` ``accept``): every object of the draw is named by its
+    class alone (a colour word in front means the class repeats in the room)."""
+    from dovsg.sim.trials import COLOUR_NAMES
+
+    return all(name.split(" ", 1)[0] not in COLOUR_NAMES for name in draw["names"])
+
+
+def draw_executable(run: Path, cfg: Config, seed: int, memory: Path, index: int = 0) -> Path:
+    """One executable positional trial of ``run``: the long-term benchmark's draw (graspable
+    objects the first memory maps, support surfaces, a start whose Go tos along the plan are
+    planned as the executor plans them, on the memory's voxels and floor evidence, the moved
+    object seen well from task 1's stances and reachable by the arm), named by class. One
+    call, seeded: trial ``index`` of ``seed`` (the same room, seed and index give the same
+    trial); a folder that already holds it is reused."""
+    from dovsg.eval.longterm.episode import floor_of
+    from dovsg.eval.longterm.trialset import map_points
+    from dovsg.memory import load_memory
+    from dovsg.sim.trials import generate_trials
+
+    path = run / EXECUTABLE_FOLDER / f"positional-{index}" / "trial.json"
+    if path.is_file() and read_json(path).get("start") is not None:
+        return path
+    points = map_points(memory, run)
+    voxels = [o.voxels for o in load_memory(memory, 1, keyframes=False).objects]
+    return generate_trials(
+        run,
+        "positional",
+        1,
+        seed,
+        cfg,
+        executable=True,
+        folder=EXECUTABLE_FOLDER,
+        first=index,
+        accept=by_class,
+        known=lambda gt_id: points(gt_id) is not None,
+        nav_voxels=voxels,
+        nav_floor=floor_of(memory, cfg),
+        nav_points=points,
+    )[0]
+
+
 def make_scenario(
     run: Path,
     cfg: Config,
@@ -110,17 +156,33 @@ def make_scenario(
     second_level: str = "minor",
     known_labels: set[str] | None = None,
     draws: int = TRIAL_DRAWS,
+    memory: Path | None = None,
+    trial_index: int = 0,
 ) -> Scenario:
     """The positional trial of ``run`` (a simulator scan) plus a second change, under ``out``.
 
-    ``known_labels`` (the first memory's labels): prefer a trial whose objects and
-    destinations the memory holds (a robot is asked about what it has mapped).
+    With the first ``memory``: the executable draw (:func:`draw_executable`), one call; when it
+    finds no trial (a small or sparse map), or without a memory, the plain draw below.
+    Plain draw, ``known_labels`` (the first memory's labels): prefer, over up to ``draws``
+    draws, a trial whose objects and destinations the memory holds (a robot is asked about
+    what it has mapped).
     """
+    from dovsg.sim.spec import SimError
     from dovsg.sim.trials import generate_trials
 
     best: tuple[tuple[int, ...], Path, int] | None = None
     n = 0
-    for k in range(max(1, draws)):
+    executable: str | None = None  # why not, when the executable draw gave nothing
+    if memory is not None:
+        try:
+            path = draw_executable(run, cfg, seed, memory, trial_index)
+            merit = trial_merit(path.parent, read_json(path), cfg, known_labels)
+            k = int(path.parent.name.rsplit("-", 1)[1])
+            best, n = (merit, path.parent, k), k + 1
+        except SimError as exc:
+            executable = str(exc)
+            log.warning("no executable trial, drawing a plain one: %s", exc)
+    for k in range(0 if best is not None else max(1, draws)):
         path = generate_trials(run, "positional", 1, seed + k, cfg)[0]
         merit = trial_merit(path.parent, read_json(path), cfg, known_labels)
         n += 1
@@ -130,13 +192,18 @@ def make_scenario(
             break
     if best is None:
         raise DatasetError(run, "no positional trial was drawn")
+    trial_path = best[1] / "trial.json"
+    trial = read_json(trial_path)
     choice = {
         "draw": best[2],
         "draws": n,
+        "executable": trial.get("start") is not None,
+        "start": trial.get("start"),
+        "attempts": trial.get("attempts"),
         "merit": dict(zip(MERIT_NAMES, map(bool, best[0]), strict=True)),
     }
-    trial_path = best[1] / "trial.json"
-    trial = read_json(trial_path)
+    if executable is not None:
+        choice["not_executable"] = executable
     first = read_json(trial_path.parent / "change" / "change.json")
     second, stops = _second_change(run, trial_path.parent, trial, cfg, seed, out, second_level)
     entries = first + second
@@ -227,4 +294,13 @@ def _second_change(
     )
 
 
-__all__ = ["Scenario", "graspable", "make_scenario", "names_by_class", "read_json", "trial_merit"]
+__all__ = [
+    "Scenario",
+    "by_class",
+    "draw_executable",
+    "graspable",
+    "make_scenario",
+    "names_by_class",
+    "read_json",
+    "trial_merit",
+]

@@ -136,6 +136,7 @@ def build_grid(
             # samples a few cm into it, so the edge cells are not trusted
             size = 2 * cfg.floor_edge_erode_cells + 1
             grid_obs = ndimage.binary_erosion(grid_obs, np.ones((size, size), bool))
+        grid_obs = fill_floor_shadows(grid_obs, cfg.floor_hole_max_m2 / cell**2)
     elif len(pts):
         # observed = the bounding box of the map voxels (walls and furniture bound the room)
         vr = np.floor((pts[:, :2] - origin) / cell).astype(np.int64)
@@ -175,6 +176,24 @@ def build_grid(
         blocked=occupied | ~grid_obs,
         observed=grid_obs,
     )
+
+
+def fill_floor_shadows(observed: NDArray[np.bool_], max_cells: float) -> NDArray[np.bool_]:
+    """``observed`` with its enclosed unseen patches of at most ``max_cells`` cells marked
+    seen. The keyframes miss the floor behind chairs and table legs; such a patch, ringed by
+    seen floor or mapped objects, is floor (an object standing there would be mapped: its
+    voxels still block the cells). Patches open to the grid's edge (walls, the room's
+    outside) and larger ones stay unseen."""
+    if max_cells < 1:
+        return observed
+    holes = ndimage.binary_fill_holes(observed) & ~observed
+    labels, n = ndimage.label(holes)
+    if not n:
+        return observed
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    small = sizes <= max_cells
+    small[0] = False
+    return np.asarray(observed | small[labels])
 
 
 @dataclass(frozen=True)

@@ -99,9 +99,15 @@ def detected_changes(version_reports: Sequence[dict[str, Any] | None]) -> list[d
                     "kind": c["kind"],
                     "old_parent": c.get("old_parent"),
                     "new_parent": c.get("new_parent"),
+                    "old_xyz": _xyz(c.get("old_centroid")),
+                    "new_xyz": _xyz(c.get("new_centroid")),
                 }
             )
     return out
+
+
+def _xyz(point: Sequence[float] | None) -> list[float] | None:
+    return None if point is None else [round(float(v), 3) for v in point[:3]]
 
 
 def overall_status(tasks: Sequence[dict[str, Any]], failures: Sequence[dict[str, Any]]) -> str:
@@ -158,17 +164,19 @@ def report_markdown(doc: dict[str, Any]) -> str:
             lines.append(f"| | {what} | {_mark(s['ok'])} | {s['attempts']} | {reason} |")
     ch = doc.get("changes", {})
     lines += ["", "## Scene changes: applied vs detected", ""]
+    lines += ["Positions are object centres (x, y, z) in metres, in the world frame.", ""]
     lines += ["| applied (simulator) | kind | level | from | to |", "|---|---|---|---|---|"]
     for a in ch.get("applied", []):
         lines.append(
             f"| {a.get('label')} ({a.get('object')}) | {a.get('kind')} | {a.get('level')} "
-            f"| {a.get('old_parent')} | {a.get('new_parent')} |"
+            f"| {_place(a, 'old')} | {_place(a, 'new')} |"
         )
     lines += ["", "| detected (memory) | kind | version | from | to |", "|---|---|---|---|---|"]
     for d in ch.get("detected", []):
+        kind = str(d.get("kind")) + (" (by the robot)" if d.get("by_robot") else "")
         lines.append(
-            f"| {d.get('label')} ({d.get('object')}) | {d.get('kind')} | {d.get('version')} "
-            f"| {d.get('old_parent')} | {d.get('new_parent')} |"
+            f"| {d.get('label')} ({d.get('object')}) | {kind} | {d.get('version')} "
+            f"| {_place(d, 'old')} | {_place(d, 'new')} |"
         )
     score = ch.get("score")
     if score:
@@ -179,6 +187,11 @@ def report_markdown(doc: dict[str, Any]) -> str:
             + (", ".join(f"{f.get('label')} {f.get('kind')}" for f in score["false"]) or "none")
             + ".",
         ]
+        if any(d.get("by_robot") for d in ch.get("detected", [])):
+            lines.append(
+                "Changes the robot made itself (the objects it picked up and placed) are "
+                "listed, not scored."
+            )
     if "changes" in pics:
         lines += ["", f"![changes]({pics['changes']})"]
     mem = doc.get("memory", {})
@@ -247,6 +260,17 @@ def check_report(doc: dict[str, Any]) -> None:
         raise ValueError(f"run report status {doc['status']!r} not in {STATUSES}")
     if doc["status"] != "ok" and not doc.get("failures") and all(t.get("ok") for t in doc["tasks"]):
         raise ValueError("a run report that is not ok must say what failed")
+
+
+def _place(row: dict[str, Any], side: str) -> str:
+    """'table (o47) at (0.26, 0.25, 0.86)': the parent (its label when known) and the
+    position of one side (old / new) of a change row; '-' when neither is known."""
+    parent, label = row.get(f"{side}_parent"), row.get(f"{side}_parent_label")
+    xyz = row.get(f"{side}_xyz")
+    where = [] if parent is None else [f"{label} ({parent})" if label else str(parent)]
+    if xyz is not None:
+        where.append("at (" + ", ".join(f"{v:.2f}" for v in xyz) + ")")
+    return " ".join(where) or "-"
 
 
 def _mark(ok: bool | None) -> str:
