@@ -92,28 +92,34 @@ def keep_measured_in_place(
     nearer, cleaner view sees through its front layer (a fridge door lost 9.5k of 38k voxels
     and was reported moved). Of the old voxels a view either sees through or measures in
     place (within ``change.in_place_tolerance_m``), an object that really moved has few in
-    place; one with at least ``change.moved_max_in_place`` of them stays as it was.
+    place; one with at least ``change.moved_max_in_place`` of them stays as it was, and so
+    does furniture (larger than ``change.reid_unseen_max_extent_m``) not re-identified.
     """
     c = cfg.change
     out = []
     for ch in changes:
         a = old.objects.get(ch.object)
-        removed = int(ch.evidence.get("voxels_removed", 0))
-        if ch.kind != MOVED or a is None or ch.evidence.get("reidentified") or removed == 0:
+        if ch.kind != MOVED or a is None or ch.evidence.get("reidentified"):
             out.append(ch)
             continue
-        share = observed_in_place_shares([a], views, c.in_place_tolerance_m)[a.id]
-        in_place = share * len(a.voxels)
-        ratio = in_place / max(in_place + removed, 1.0)
-        # furniture does not wander: a large whole object "moved" by partial removal is a
-        # surface the scan mapped thick or a pose residual (a fridge, 4 kitchen trials)
-        # (a part too, a fridge door, unless the move added voxels: a drawer front joined)
+        removed = int(ch.evidence.get("voxels_removed", 0))
         added = int(ch.evidence.get("voxels_added", 0))
+        # furniture does not wander: a large whole object "moved" by partial removal or by
+        # more of it seen is a surface the scan mapped thick, a pose residual or its other
+        # side (a fridge in 4 kitchen trials, a wardrobe's top); a large part too (a fridge
+        # door) unless the move added voxels (a drawer front joined)
         furniture = _extent(a) > c.reid_unseen_max_extent_m and (
-            not a.is_part or added < c.moved_added_fraction * removed
+            not a.is_part or (removed > 0 and added < c.moved_added_fraction * removed)
         )
-        if ratio < c.moved_max_in_place and not furniture:
-            out.append(replace(ch, evidence={**ch.evidence, "in_place": round(ratio, 3)}))
+        ratio = 0.0
+        if removed > 0 and not furniture:
+            share = observed_in_place_shares([a], views, c.in_place_tolerance_m)[a.id]
+            in_place = share * len(a.voxels)
+            ratio = in_place / max(in_place + removed, 1.0)
+        if not furniture and (removed == 0 or ratio < c.moved_max_in_place):
+            if removed > 0:
+                ch = replace(ch, evidence={**ch.evidence, "in_place": round(ratio, 3)})
+            out.append(ch)
             continue
         if ch.object in new_map:
             new_map.remove(ch.object)
@@ -375,9 +381,9 @@ def opening_shift(
 
     The centroid shift mixes the pull with what the views saw of the part (only its observed
     side is kept), so a handle carried by it landed inside the opened drawer. Candidate axes:
-    the centroid shift's horizontal direction and the part's two horizontal principal axes
-    (a drawer's box is aligned with its slide), each turned to agree with the shift; steps of
-    one voxel up to ``reach_m``. The centroid shift itself when no step overlaps.
+    the part's horizontal principal axis nearest the centroid shift's direction (a drawer's
+    box is aligned with its slide) and that direction itself, turned to agree with the shift;
+    steps of one voxel up to ``reach_m``. The centroid shift itself when no step overlaps.
     """
     flat = np.array([shift[0], shift[1], 0.0])
     norm = float(np.linalg.norm(flat))
@@ -386,8 +392,14 @@ def opening_shift(
     centres = old.voxels.centres()
     xy = centres[:, :2] - centres[:, :2].mean(axis=0)
     _, vecs = np.linalg.eigh(xy.T @ xy)
-    # the principal axes first: the centroid's direction must overlap strictly better
-    axes = [np.array([v[0], v[1], 0.0]) for v in vecs.T[::-1]] + [flat / norm]
+    # the principal axes within 45 degrees of the centroid's direction first (a drawer pulled
+    # along -x whose seen side drifts +y must not slide sideways into its cabinet); the
+    # centroid's direction must overlap strictly better
+    axes = [
+        np.array([v[0], v[1], 0.0])
+        for v in vecs.T[::-1]
+        if abs(float(v[0] * flat[0] + v[1] * flat[1])) >= np.sqrt(0.5) * norm
+    ] + [flat / norm]
     size = old.voxels.size
     target = np.sort(new.voxels.keys)
     best, best_hits = shift, 0
