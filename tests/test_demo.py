@@ -88,6 +88,44 @@ def test_demo_end_to_end_on_a_small_room(tmp_path):
     }
 
 
+@pytest.mark.slow
+def test_the_default_demo_completes_its_instruction(tmp_path):
+    """`dovsg demo` as the README runs it (the embedded kitchen, the executable trial, the
+    executor with memory updates), judged by the simulator's success criteria."""
+    path, doc = run_demo(Config(), tmp_path / "runs", DemoOptions(recording=False))
+    assert doc["scenario"]["executable"] and doc["scenario"]["merit"] == {
+        "labels_in_memory": True,
+        "named_by_class": True,
+        "task1_object_fits": True,
+        "task2_object_fits": True,
+    }
+    assert doc["execution"]["mode"] == "executor" and doc["execution"]["error"] is None
+    episode = json.loads((path / "episode.json").read_text())
+    assert episode["subtasks_planned"] == 8
+    # both tasks done: every subtask ran and the criteria found both objects resting on
+    # their destinations
+    assert [t["ok"] for t in doc["tasks"]] == [True, True], report_text(path)
+    assert all(s["ok"] for t in doc["tasks"] for s in t["subtasks"])
+    assert [c["ok"] for c in episode["criteria"]] == [True, True]
+    assert doc["status"] == "ok" and doc["failures"] == []
+    # the positional move was detected by a memory update during task 1 (before task 2
+    # looked for the object)
+    score = doc["changes"]["score"]
+    truth = doc["changes"]["applied"][0]
+    assert [truth["object"], "moved"] in score["detected"]
+    assert len(doc["memory"]["versions"]) >= 5  # every arrival, pick and place observed
+    # the robot's path and stops are in the top view's data; its own pick is not a change
+    assert doc["execution"]["path_points"] > 10
+    picked = {r["object"] for r in doc["changes"]["detected"] if r.get("by_robot")}
+    assert all(f["object"] not in picked for f in score["false"])
+    md = (path / "report.md").read_text()
+    assert "**Status: ok.** 2 of 2 tasks succeeded" in md
+
+
+def report_text(path) -> str:
+    return (path / "report.md").read_text()[:3000]
+
+
 def test_names_by_class_tells_colour_qualified_names():
     from dovsg.demo.scenario import names_by_class
 

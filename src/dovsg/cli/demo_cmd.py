@@ -36,7 +36,9 @@ def demo(
     runs_dir: Path = typer.Option(Path("runs"), "--runs-dir", help="Where run folders go."),
     room: str = typer.Option("kitchen", help="kitchen | living_room | office | bedroom"),
     seed: int = typer.Option(0, help="Room seed."),
-    trial: int = typer.Option(0, help="Which executable trial of the seed to run."),
+    trial: int = typer.Option(
+        1, help="Which executable trial of the seed to run (kitchen seed 0: 1 completes both)."
+    ),
     frames: int = typer.Option(60, help="Frames of the simulated scan."),
     width: int = typer.Option(320, help="Image width."),
     height: int = typer.Option(240, help="Image height."),

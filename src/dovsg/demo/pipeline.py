@@ -50,7 +50,10 @@ class DemoOptions:
     # the long-term benchmark's executable draw (with its start pose); plain draws only when
     # it finds none
     executable_trial: bool = True
-    trial: int = 0  # which executable trial of the seed (sim.trials: trial k of the seed)
+    # which executable trial of the seed (sim.trials: trial k of the seed). The default shows
+    # the whole loop: kitchen seed 0's trial 0 fails task 2's pick (the cup moved next to the
+    # cabinet's door: no grasp reaches it past the door), trial 1 completes both tasks
+    trial: int = 1
     execute: bool = True  # False: skip the executor, observe task 1's stops directly
     recording: bool = True
     # the robot's observation images when the config leaves them at the description's size
@@ -212,10 +215,10 @@ def run_demo(
     history = store.history()
     reports = [h.report if h.version > 1 else None for h in history]
     doc["memory"]["versions"] = [_version_row(h) for h in history]
-    doc["changes"]["detected"] = _name_parents(detected_changes(reports), _map_labels(store))
+    doc["changes"]["detected"] = _name_map_parents(detected_changes(reports), store)
     own = _picked(execution.episode)  # the robot's own doing is no scene change
     for row in doc["changes"]["detected"]:
-        if row["object"] in own:
+        if _by_robot(own, row["object"], row["version"]):
             row["by_robot"] = True
     with stages.run("changes", "scoring the detected changes against the applied", fatal=False):
         if scenario is not None and len(history) > 1:
@@ -277,13 +280,23 @@ def _applied_row(e: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def _picked(episode: dict[str, Any] | None) -> set[str]:
-    """Memory ids of the objects a Pick up of the episode took hold of."""
-    out: set[str] = set()
+def _picked(episode: dict[str, Any] | None) -> dict[str, int]:
+    """Memory id -> the memory version its pick-up wrote, for each object a Pick up of the
+    episode took hold of."""
+    out: dict[str, int] = {}
     for sub in (episode or {}).get("subtasks", []):
-        if sub.get("action") == "Pick up":
-            out |= {a["target_id"] for a in sub.get("attempts", []) if a.get("ok")}
+        if sub.get("action") != "Pick up":
+            continue
+        for a in sub.get("attempts", []):
+            upd = a.get("detail", {}).get("memory_update") or {}
+            version = upd.get("held_version") or upd.get("version")
+            if a.get("ok") and a.get("target_id") and version is not None:
+                out.setdefault(str(a["target_id"]), int(version))
     return out
+
+
+def _by_robot(own: dict[str, int], obj: str, version: int | None) -> bool:
+    return obj in own and version is not None and int(version) >= own[obj]
 
 
 def _name_parents(rows: list[dict[str, Any]], names: dict[str, str]) -> list[dict[str, Any]]:
@@ -307,12 +320,25 @@ def _gt_labels(sim_dir: Path, scenario: Any) -> dict[str, str]:
     return out
 
 
-def _map_labels(store: Any) -> dict[str, str]:
-    """Memory object ids -> labels over every version (a parent may be new or gone)."""
-    out: dict[str, str] = {}
-    for v in store.versions():
-        out.update({o.id: o.label for o in store.load(v, keyframes=False).objects})
-    return out
+def _name_map_parents(rows: list[dict[str, Any]], store: Any) -> list[dict[str, Any]]:
+    """Detected change rows with their parents' labels as the memory had them: the old
+    parent's in the version before the change, the new parent's in the version with it."""
+    labels: dict[int, dict[str, str]] = {}
+
+    def names(version: int) -> dict[str, str]:
+        if version not in labels:
+            labels[version] = {o.id: o.label for o in store.load(version, keyframes=False).objects}
+        return labels[version]
+
+    for row in rows:
+        v = row.get("version")
+        if v is None:
+            continue
+        for side, at in (("old", int(v) - 1), ("new", int(v))):
+            label = names(at).get(str(row.get(f"{side}_parent"))) if at >= 1 else None
+            if label is not None:
+                row[f"{side}_parent_label"] = label
+    return rows
 
 
 def _version_row(h: Any) -> dict[str, Any]:
@@ -343,12 +369,12 @@ def _score_changes(
     store: Any,
     reports: list[dict[str, Any]],
     cfg: Config,
-    own: set[str] | None = None,
+    own: dict[str, int] | None = None,
 ) -> dict[str, Any]:
     """Detected / missed / false as ``dovsg bench changes`` counts them (over all updates);
     the objects after are matched to the instances the ``observed`` folders saw. Changes of
-    the objects in ``own`` (the robot picked them up: the update takes a held object out of
-    the map, then puts it where it was placed) are not scored."""
+    an object in ``own`` from the version its pick-up wrote on (the update takes a held
+    object out of the map, then puts it where it was placed) are not scored."""
     from dovsg.eval.change_detection import match_objects, score_update
     from dovsg.io import open_dataset
 
@@ -362,7 +388,10 @@ def _score_changes(
     old_match = match_objects(store.load(1, keyframes=False).objects, before)
     new_match = match_objects(store.load(keyframes=False).objects, after)
     reported = [
-        c for rep in reports for c in rep.get("changes", []) if c["object"] not in (own or set())
+        c
+        for rep in reports
+        for c in rep.get("changes", [])
+        if not _by_robot(own or {}, c["object"], rep.get("version_to"))
     ]
     return score_update(reported, scenario.applied, old_match, new_match).to_dict()
 
