@@ -154,6 +154,13 @@ def test_markdown_names_tasks_changes_versions_and_outputs():
     }
     md = report_markdown(_doc(scenario=sc))
     assert "Trial `sim/trials/demo-draw-2` (draw 2 of 4; falls short of: task2 object fits)." in md
+    ex = {"trial": "sim/demo-trials/positional-1", "draw": 1, "executable": True}
+    ex |= {"attempts": 25, "start": [1.575, -0.975, 1.29], "merit": {"labels_in_memory": True}}
+    text = report_markdown(_doc(scenario=ex))
+    assert (
+        "Trial `sim/demo-trials/positional-1` (the executable draw's trial 1 of the seed, "
+        "found in 25 draw attempts, the robot starting at (1.57, -0.97))." in text
+    )
     assert md.startswith("# dovsg run r1")
     assert "**Status: partial.**" in md
     assert "| **2: Move the apple to the table.** | | **no** | | |" in md

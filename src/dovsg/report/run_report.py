@@ -132,10 +132,19 @@ def report_markdown(doc: dict[str, Any]) -> str:
     sc = doc.get("scenario")
     if sc:
         lacks = [k.replace("_", " ") for k, v in sc.get("merit", {}).items() if not v]
+        if sc.get("executable"):
+            start = sc.get("start") or []
+            where = f", the robot starting at ({start[0]:.2f}, {start[1]:.2f})" if start else ""
+            head = (
+                f"Trial `{sc.get('trial')}` (the executable draw's trial {sc.get('draw')} of "
+                f"the seed, found in {sc.get('attempts')} draw attempts{where}"
+            )
+        else:
+            head = f"Trial `{sc.get('trial')}` (draw {sc.get('draw')} of {sc.get('draws')}"
+            if sc.get("not_executable"):
+                head += f"; no executable trial: {sc['not_executable']}"
         lines += [
-            f"Trial `{sc.get('trial')}` (draw {sc.get('draw')} of {sc.get('draws')}"
-            + (f"; falls short of: {', '.join(lacks)}" if lacks else "")
-            + ").",
+            head + (f"; falls short of: {', '.join(lacks)}" if lacks else "") + ").",
             "",
         ]
     if "top_view" in pics:
