@@ -113,17 +113,38 @@ class PickSkill(ExecutorBase):
             # home starts clear of the neighbours the object stood among
             away = lift.copy()
             away[:3, 3] -= mc.pregrasp_m * _horizontal(grasp[:3, 2])
-            self.robot.move_arm_line(away)
-            self.robot.move_arm_joints(home)
+            homed = self.robot.move_arm_line(away).ok and self.robot.move_arm_joints(home).ok
+            if not homed:
+                homed = self._home_from_above(home)
             self.held_id, self._grasp_world = target.id, grasp_world
             self._held = held_from_grasp(points, grasp, cand.kind)
             return Attempt(
                 True,
                 "",
                 target.id,
-                {**detail, "grasp": cand.kind, "tier": cand.tier, "width_m": cand.width_m},
+                {
+                    **detail,
+                    "grasp": cand.kind,
+                    "tier": cand.tier,
+                    "width_m": cand.width_m,
+                    "homed": homed,
+                },
             )
         return Attempt(False, "; ".join(reasons), target.id, detail)
+
+    def _home_from_above(self, home: tuple[float, ...]) -> bool:
+        """Home with the object when the swing from where the arm is was refused: straight up
+        first, in steps (an object lifted out of an opened drawer has the drawer's sides and
+        the furniture's top around it; left there, the arm pins the base)."""
+        step = self.cfg.executor.approach_above_m
+        for _ in range(3):
+            up = self.robot.tcp_pose()
+            up[2, 3] += step
+            if not self.robot.move_arm_line(up).ok:
+                break
+            if self.robot.move_arm_joints(home).ok:
+                return True
+        return False
 
 
 def _horizontal(v: np.ndarray) -> np.ndarray:
