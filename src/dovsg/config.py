@@ -499,6 +499,17 @@ class ChangeConfig:
         "ours: bench changes",
         "reid_unseen_visual_min when the label is unique in the map (a banana moved 2 m: 0.83)",
     )
+    reid_pair_text_min: float = param(
+        0.85,
+        "ours: bench changes",
+        "reid_text_min for a lost and a new object that are each other's only candidate "
+        "(a glasses case moved 9 cm was labelled pencil case: 0.89)",
+    )
+    reid_pair_visual_floor: float = param(
+        0.4,
+        "ours: bench changes",
+        "... and their visual cosine is at least this (a toy duck moved 2 m: 0.47)",
+    )
     resight_box_share: float = param(
         0.5,
         "ours: bench changes",
@@ -611,6 +622,13 @@ class ChangeConfig:
     )
     pose_refine_max_correction_m: float = param(0.25, "ours", "larger corrections: divergence")
     pose_refine_max_correction_deg: float = param(8.0, "ours", "... the same in rotation")
+    pose_check_min_fitness: float = param(
+        0.6,
+        "ours: bench changes",
+        "refuse an update when a stop's points lie within the last refinement distance of the "
+        "map for less than this share (of 155 stops, the three relocalised 25-93 deg off "
+        "scored 0.26, 0.27, 0.51; every other 0.69-0.97)",
+    )
     pose_check_min_moved: int = param(
         4,
         "ours: bench changes",

@@ -79,6 +79,19 @@ def _cloud(xyz: NDArray[Any], normals: NDArray[Any] | None = None) -> Any:
     return pcd
 
 
+def poorly_fitted(summaries: Sequence[dict[str, Any]], cfg: ChangeConfig) -> list[int]:
+    """Indices of the stops whose refined pose (or relocalised one, when the correction was
+    not adopted) fits the map for less than ``pose_check_min_fitness`` of their points: such a
+    stop is relocalised at a wrong place (a room's mirror image: 93 deg off at 0.26), which no
+    local refinement repairs. Summaries without a fitness (no refinement) never count."""
+    out = []
+    for k, s in enumerate(summaries):
+        fit = s.get("fitness_after") if s.get("adopted") else s.get("fitness_before")
+        if fit is not None and fit < cfg.pose_check_min_fitness:
+            out.append(k)
+    return out
+
+
 def refine_stop(
     views: Sequence[RGBDFrame], database: Any, cfg: ChangeConfig
 ) -> StopRefinement | None:

@@ -44,7 +44,7 @@ from dovsg.change.observations import (
     relocaliser_for,
     stop_reloc_config,
 )
-from dovsg.change.pose_check import coherent_motion, refine_stops
+from dovsg.change.pose_check import coherent_motion, poorly_fitted, refine_stops
 from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
@@ -62,6 +62,7 @@ from dovsg.change.update_rules import (
     keep_measured_in_place,
     merge_new_duplicates,
     observed_in_place_shares,
+    pair_lone_kinds,
     reidentify_slid_parts,
     restore_merged,
     seen_empty_shares,
@@ -200,6 +201,16 @@ def update_objects(
         for new_id, old_id in reidentify(free, rest, strict).items():
             new_map.remove(old_id)  # the stale copy at the old place
             renames[new_id] = old_id
+    # what is left of the lost objects and the new ones: a lone pair of one kind is one
+    # object moved, seen from another side (ours; see pair_lone_kinds)
+    paired = set(renames.values())
+    renames.update(
+        pair_lone_kinds(
+            [o for o in lost if o.id not in paired and o.id not in new_map],
+            [new_map[c] for c in pending if c not in renames and c in new_map],
+            cfg.change,
+        )
+    )
     rename(new_map, renames)
     old_with_held = copy_objects(objects)
     for h in held:
@@ -288,6 +299,18 @@ def plan_update(
         posed, refined = refine_stops(posed, [len(o.views) for o in observations], db, cfg.change)
         for summary, ref in zip(summaries, refined, strict=True):
             summary["pose_refinement"] = ref
+        poor = poorly_fitted(refined, cfg.change)
+        if poor:
+            reloc = reloc_summary(summaries)
+            reloc["ok"] = False
+            reloc["pose_check"] = {"poorly_fitted_stops": poor}
+            report = change_report(version_from, None, [], reloc, SceneGraph())
+            fits = [refined[k].get("fitness_after") for k in poor]
+            raise UpdateRefused(
+                f"update refused, memory unchanged: stop(s) {poor} fit the map at {fits} < "
+                f"{cfg.change.pose_check_min_fitness}: relocalised at a wrong place",
+                report,
+            )
     t_refine = time.perf_counter()
     perceivers: list[FramePerception] = []
     for obs in observations:

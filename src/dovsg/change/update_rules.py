@@ -4,6 +4,7 @@ owner (pure functions on object maps; :mod:`dovsg.change.update` runs them)."""
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import replace
 
@@ -153,6 +154,40 @@ def reidentify_slid_parts(
             out[best.id] = old.id
             taken.add(best.id)
     return out
+
+
+def pair_lone_kinds(
+    lost: Sequence[MapObject], created: Sequence[MapObject], cfg: ChangeConfig
+) -> dict[str, str]:
+    """New id -> old id for a small lost object and a small new one that are each other's only
+    candidate of their kind in this update (ours).
+
+    A small object moved far is seen from another side against another background: its crop
+    feature and voxel colours change (a toy duck 0.47 / 0.58, a mug 0.63 / 0.17 in bench
+    changes), so :func:`dovsg.change.detect.same_kind` fails and the update reported a removal
+    plus an appearance. When the lost object has exactly one new object of its kind (same label,
+    or text cosine >= ``reid_pair_text_min``) and that one exactly one lost candidate, nothing
+    else explains them: one object moved. A visual cosine below ``reid_pair_visual_floor`` still
+    keeps them apart; parts and furniture (> ``reid_unseen_max_extent_m``) never pair this way.
+    """
+    pair_cfg = replace(cfg, reid_text_min=cfg.reid_pair_text_min)
+
+    def eligible(o: MapObject) -> bool:
+        return not o.is_part and len(o.voxels) > 0 and _extent(o) <= cfg.reid_unseen_max_extent_m
+
+    olds = [o for o in lost if eligible(o)]
+    news = [n for n in created if eligible(n)]
+    edges = [
+        (o.id, n.id)
+        for o in olds
+        for n in news
+        if same_label_kind(o, n, pair_cfg)
+        and (v := feature_cosine(o.visual_feature, n.visual_feature)) is not None
+        and v >= cfg.reid_pair_visual_floor
+    ]
+    per_old = Counter(o for o, _ in edges)
+    per_new = Counter(n for _, n in edges)
+    return {n: o for o, n in edges if per_old[o] == 1 and per_new[n] == 1}
 
 
 def join_partly_moved(
