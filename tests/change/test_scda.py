@@ -39,6 +39,7 @@ def test_score_kinds_side_effects_and_false_changes() -> None:
     assert s.detected == [("body:5/link:drawer_0", "moved")]
     assert s.missed == [("body:30", "appeared")]
     assert [f["object"] for f in s.false] == ["o40", "o8"]
+    assert score_update(reported, truth, old, new, one_to_one=True).to_dict() == s.to_dict()
     summary = scda([s, score_update([], [], {}, {})])
     assert summary["scda"] == 0.5 and summary["false_changes_per_update"] == 1.0
 
@@ -50,3 +51,34 @@ def test_instance_voxels_from_masks() -> None:
     lo, hi = truth["box"].bounds()
     assert np.all(lo >= np.array([1.8, 1.3, 0.75]) - 0.03)
     assert np.all(hi <= np.array([2.1, 1.6, 0.95]) + 0.03)
+
+
+def test_reports_and_truth_pair_one_to_one() -> None:
+    truth = [
+        {"object": "body:5/link:drawer_0", "kind": "moved"},
+        {"object": "body:5/link:handle_0", "kind": "moved"},
+    ]
+    old = {"o1": "body:5/link:drawer_0", "o2": "body:5/link:handle_0"}
+    # the carried handle's new voxels lie on the drawer's: its first candidate is the drawer
+    new = {"o1": "body:5/link:drawer_0", "o2": "body:5/link:drawer_0"}
+    reported = [{"object": "o2", "kind": "moved"}, {"object": "o1", "kind": "moved"}]
+    s = score_update(reported, truth, old, new, one_to_one=True)
+    assert sorted(s.detected) == sorted((t["object"], t["kind"]) for t in truth) and not s.false
+    first_fit = score_update(reported, truth, old, new)
+    assert first_fit.detected == [("body:5/link:drawer_0", "moved")] and not first_fit.false
+    # one report never counts for two changes
+    alone = score_update(reported[:1], truth, old, new, one_to_one=True)
+    assert len(alone.detected) == 1 and len(alone.missed) == 1
+
+
+def test_a_handle_on_its_drawer_matches_the_handle_when_exact_overlap_counts() -> None:
+    front = _cube((0, 0, 0))  # a 5 cm drawer front
+    # a one-voxel-thick handle on it: all its voxels lie within one voxel of the front too
+    g = np.stack(np.meshgrid(np.arange(2), np.arange(2), indexing="ij"), -1).reshape(-1, 2)
+    slab = np.c_[(g + 1.5) * 0.01, np.full(len(g), 0.055)]
+    handle = VoxelSet.from_points(slab, size=0.01)
+    omap = ObjectMap()
+    omap.add(MapObject("o2", "handle", handle))
+    truth = {"handle": handle, "drawer": front}
+    assert match_objects(omap, truth, prefer_exact=True) == {"o2": "handle"}
+    assert match_objects(omap, truth) == {"o2": "drawer"}  # a tie, the later instance wins

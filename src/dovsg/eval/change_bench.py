@@ -73,6 +73,7 @@ def run_change_bench(
 
     size = cfg.voxel.size_m
     per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
+    first_fit_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sga_level: dict[str, list[SgaTrial]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
@@ -94,7 +95,7 @@ def run_change_bench(
             reloc = relocaliser_for(snap, cfg)
             stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
             scan_truth = _truth_of_reader(reader, idx, size)
-            old_match = match_objects(snap.objects, scan_truth)
+            old_match = match_objects(snap.objects, scan_truth, prefer_exact=True)
             gt_before = SceneGraph.read(run / "gt" / "scene_graph.json")
             for level in levels:
                 for trial in _trial_dirs(run, level, trials, seed, cfg):
@@ -108,7 +109,7 @@ def run_change_bench(
                     try:
                         plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
                     except UpdateRefused as exc:
-                        score = score_update([], truth, old_match, {})
+                        score = first_fit = score_update([], truth, old_match, {})
                         rec["refused"] = exc.report["relocalisation"]["observations"]
                         # the graph was not updated: counted as wrong
                         sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
@@ -120,8 +121,13 @@ def run_change_bench(
                                 new_truth[name] = (
                                     vs if name not in new_truth else new_truth[name].union(vs)
                                 )
-                        new_match = match_objects(plan.update.objects, new_truth)
-                        score = score_update(plan.report["changes"], truth, old_match, new_match)
+                        new_match = match_objects(plan.update.objects, new_truth, prefer_exact=True)
+                        score = score_update(
+                            plan.report["changes"], truth, old_match, new_match, one_to_one=True
+                        )
+                        first_fit = score_update(
+                            plan.report["changes"], truth, old_match, new_match, one_to_one=False
+                        )
                         sga = score_sga(
                             plan.graph,
                             plan.update.objects,
@@ -145,6 +151,7 @@ def run_change_bench(
                     rec["sga"] = sga.to_dict()
                     rec["wall_s"] = round(time.perf_counter() - t0, 2)
                     per_level[level].append(score)
+                    first_fit_level[level].append(first_fit)
                     sga_level[level].append(sga)
                     records.append(rec)
                     progress(
@@ -157,6 +164,8 @@ def run_change_bench(
     return {
         "scda": {lv: summary[lv]["scda"] for lv in levels},
         "false_changes_per_update": scda(all_scores)["false_changes_per_update"],
+        # the scoring of session 4 (each report its first candidate), for comparison
+        "scda_first_fit": {lv: scda(first_fit_level[lv])["scda"] for lv in levels},
         "trials": {lv: len(per_level[lv]) for lv in levels},
         "per_level": summary,
         "local_sga": {lv: sga_summary(sga_level[lv])["sga"] for lv in levels},
@@ -213,6 +222,7 @@ def markdown(results: dict[str, Any]) -> str:
                 s["truth_changes"],
                 s["detected"],
                 s["scda"],
+                results.get("scda_first_fit", {}).get(lv),
                 results["paper_scda"].get(lv),
                 s["false_changes_per_update"],
                 results.get("local_sga", {}).get(lv),
@@ -227,6 +237,7 @@ def markdown(results: dict[str, Any]) -> str:
                 "gt changes",
                 "detected",
                 "SCDA",
+                "SCDA (first fit)",
                 "paper SCDA",
                 "false changes / update",
                 "local SGA",

@@ -54,23 +54,35 @@ def instance_voxels(
 
 
 def match_objects(
-    objects: ObjectMap, truth: dict[str, VoxelSet], min_overlap: float = 0.3
+    objects: ObjectMap,
+    truth: dict[str, VoxelSet],
+    min_overlap: float = 0.3,
+    prefer_exact: bool = False,
 ) -> dict[str, str]:
     """Map object id -> instance name with the largest share of the object's voxels within one
-    voxel of the instance's voxels (at least ``min_overlap``)."""
+    voxel of the instance's voxels (at least ``min_overlap``).
+
+    ``prefer_exact`` ranks the eligible instances by that share plus the share of the object's
+    voxels *in* the instance's: a handle on a drawer's front lies within one voxel of the
+    drawer (0.93) as much as of itself (0.91), but in itself (0.76) twice as much (0.42)."""
     boxes = {n: v.bounds() for n, v in truth.items() if len(v)}
     out: dict[str, str] = {}
     for obj in objects:
         if not len(obj.voxels):
             continue
         lo, hi = obj.voxels.bounds()
-        best, best_share = None, min_overlap
+        best, best_rank = None, -1.0
         for name, (tlo, thi) in boxes.items():
             if np.any(tlo > hi + 0.02) or np.any(thi < lo - 0.02):
                 continue
             share = float(obj.voxels.has_neighbour(truth[name]).mean())
-            if share >= best_share:
-                best, best_share = name, share
+            if share < min_overlap:
+                continue
+            rank = share
+            if prefer_exact:
+                rank += float(np.isin(obj.voxels.keys, truth[name].keys).mean())
+            if rank >= best_rank:
+                best, best_rank = name, rank
         if best is not None:
             out[obj.id] = best
     return out
@@ -100,29 +112,65 @@ def score_update(
     truth: Sequence[dict[str, Any]],
     old_match: dict[str, str],
     new_match: dict[str, str],
+    one_to_one: bool = False,
 ) -> UpdateScore:
-    """Compare a change report's ``changes`` with a ``change.json`` list."""
+    """Compare a change report's ``changes`` with a ``change.json`` list.
+
+    A report's candidates are the instance its voxels match after the update (not for
+    ``removed``) and before it. Reports and ground-truth changes are paired one to one by a
+    maximum matching over those candidates: a carried handle whose new voxels lie on its
+    drawer's still counts for the handle when the drawer has its own report. A report with a
+    candidate that another report already holds repeats a detected change (neither detected
+    again nor false); one without any candidate is false. ``one_to_one=False`` (the default,
+    which the long-term and demo scoring use) is the first-candidate rule: each report takes its
+    first candidate, even one already detected.
+    """
     gt = [(str(t["object"]), str(t["kind"])) for t in truth]
     score = UpdateScore(gt)
     gt_set = set(gt)
+    cands_of: list[list[tuple[str, str]]] = []
     for c in reported:
         oid, kind = c["object"], c["kind"]
-        if kind == "removed":
-            cands = [old_match.get(oid)]
-        else:
-            cands = [new_match.get(oid), old_match.get(oid)]
-        hit = next((n for n in cands if n is not None and (n, kind) in gt_set), None)
-        if hit is None:
+        names = (
+            [old_match.get(oid)] if kind == "removed" else [new_match.get(oid), old_match.get(oid)]
+        )
+        cands = [(n, kind) for n in names if n is not None and (n, kind) in gt_set]
+        cands_of.append(list(dict.fromkeys(cands)))
+    holder: dict[tuple[str, str], int] = {}
+    if one_to_one:
+
+        def augment(i: int, seen: set[tuple[str, str]]) -> bool:
+            for t in cands_of[i]:
+                if t in seen:
+                    continue
+                seen.add(t)
+                if t not in holder or augment(holder[t], seen):
+                    holder[t] = i
+                    return True
+            return False
+
+        for i in range(len(reported)):
+            augment(i, set())
+    else:
+        for i, cands in enumerate(cands_of):
+            if cands and cands[0] not in holder:
+                holder[cands[0]] = i
+    by_report = {i: t for t, i in holder.items()}
+    for i, c in enumerate(reported):
+        if i in by_report:
+            score.detected.append(by_report[i])
+        elif not cands_of[i]:
+            names = [new_match.get(c["object"]), old_match.get(c["object"])]
+            if c["kind"] == "removed":
+                names = names[1:]
             score.false.append(
                 {
-                    "object": oid,
+                    "object": c["object"],
                     "label": c.get("label"),
-                    "kind": kind,
-                    "instance": next((n for n in cands if n), None),
+                    "kind": c["kind"],
+                    "instance": next((n for n in names if n), None),
                 }
             )
-        elif (hit, kind) not in score.detected:
-            score.detected.append((hit, kind))
     return score
 
 
