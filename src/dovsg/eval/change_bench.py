@@ -164,7 +164,7 @@ def run_change_bench(
     return {
         "scda": {lv: summary[lv]["scda"] for lv in levels},
         "false_changes_per_update": scda(all_scores)["false_changes_per_update"],
-        # the scoring of session 4 (each report its first candidate), for comparison
+        # the earlier scoring (each report its first candidate), for comparison
         "scda_first_fit": {lv: scda(first_fit_level[lv])["scda"] for lv in levels},
         "trials": {lv: len(per_level[lv]) for lv in levels},
         "per_level": summary,
