@@ -623,11 +623,12 @@ class ChangeConfig:
     pose_refine_max_correction_m: float = param(0.25, "ours", "larger corrections: divergence")
     pose_refine_max_correction_deg: float = param(8.0, "ours", "... the same in rotation")
     pose_check_min_fitness: float = param(
-        0.6,
+        0.55,
         "ours: bench changes",
         "refuse an update when a stop's points lie within the last refinement distance of the "
         "map for less than this share (of 155 stops, the three relocalised 25-93 deg off "
-        "scored 0.26, 0.27, 0.51; every other 0.69-0.97)",
+        "scored 0.26, 0.27, 0.51; every other 0.69-0.97; right stops on the demo test's sparse "
+        "12-keyframe map score 0.585-0.59, so the cut sits below them)",
     )
     pose_check_min_moved: int = param(
         4,
