@@ -23,9 +23,8 @@ def _obj(oid: str, label: str, vox: VoxelSet, part: bool = False) -> MapObject:
     return MapObject(oid, label, vox, is_part=part)
 
 
-def test_handle_of_a_moved_drawer_moves_with_it() -> None:
-    drawer = _obj("o1", "drawer", _box((0, 0, 0.2), (0.4, 0.4, 0.3)), part=True)
-    handle = _obj("o2", "handle", _box((0.15, -0.02, 0.24), (0.25, 0, 0.26)), part=True)
+def drawer_with_handle(drawer: MapObject, handle: MapObject) -> tuple[ObjectMap, SceneGraph]:
+    """The map of drawer o1 on the floor and handle o2 belonging to it, with its graph."""
     old = ObjectMap()
     for o in (drawer, handle):
         old.add(o)
@@ -36,6 +35,13 @@ def test_handle_of_a_moved_drawer_moves_with_it() -> None:
             "o2": Edge("o2", "o1", Relation.BELONG, "t"),
         },
     )
+    return old, graph
+
+
+def test_handle_of_a_moved_drawer_moves_with_it() -> None:
+    drawer = _obj("o1", "drawer", _box((0, 0, 0.2), (0.4, 0.4, 0.3)), part=True)
+    handle = _obj("o2", "handle", _box((0.15, -0.02, 0.24), (0.25, 0, 0.26)), part=True)
+    old, graph = drawer_with_handle(drawer, handle)
     new = ObjectMap()
     new.add(_obj("o1", "drawer", drawer.voxels.transformed(_shift(0, -0.2, 0)), part=True))
     changes = [

@@ -1,4 +1,4 @@
-"""Update rules of session 3: label kinds, objects measured in place, partly moved objects."""
+"""Update rules: label kinds, objects measured in place, partly moved objects."""
 
 from __future__ import annotations
 

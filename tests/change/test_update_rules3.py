@@ -1,4 +1,4 @@
-"""Update rules of session 4: a slid drawer keeps its id, parts follow the opening axis."""
+"""Update rules for drawers: a slid drawer keeps its id, parts follow the opening axis."""
 
 from __future__ import annotations
 
@@ -8,9 +8,8 @@ from dovsg.change.detect import MOVED, Change
 from dovsg.change.update_rules import carry_parts, opening_shift, reidentify_slid_parts
 from dovsg.config import Config
 from dovsg.geometry.voxels import VoxelSet
-from dovsg.graph.scene_graph import Edge, Node, Relation, SceneGraph
 from dovsg.mapping.objects import ObjectMap
-from tests.change.test_update_rules import _box, _obj
+from tests.change.test_update_rules import _box, _obj, drawer_with_handle
 
 
 def _drawer_surfaces() -> VoxelSet:
@@ -30,16 +29,7 @@ def _drawer_surfaces() -> VoxelSet:
 def test_handle_follows_the_opening_not_the_observed_centroid() -> None:
     drawer = _obj("o1", "drawer", _drawer_surfaces(), part=True)
     handle = _obj("o2", "handle", _box((0.15, -0.04, 0.24), (0.25, -0.02, 0.26)), part=True)
-    old = ObjectMap()
-    for o in (drawer, handle):
-        old.add(o)
-    graph = SceneGraph(
-        {n: Node(n, n) for n in ("floor", "o1", "o2")},
-        {
-            "o1": Edge("o1", "floor", Relation.ON, "t"),
-            "o2": Edge("o2", "o1", Relation.BELONG, "t"),
-        },
-    )
+    old, graph = drawer_with_handle(drawer, handle)
     # opened 0.3 m towards -y; the views see only its front there (the side stays inside)
     seen = _box((0.0, -0.3, 0.2), (0.5, -0.28, 0.3))
     new = ObjectMap()

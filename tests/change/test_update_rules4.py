@@ -1,4 +1,4 @@
-"""Session 5: a lone lost object and a lone new one of its kind pair; poorly fitted stops."""
+"""Update rules: a lone lost object and a lone new one of its kind pair; poorly fitted stops."""
 
 from __future__ import annotations
 

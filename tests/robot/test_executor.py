@@ -18,6 +18,14 @@ from dovsg.robot.memory_link import PICKED, PLACED, SkillEvent
 from dovsg.robot.protocol import Observation
 from tests.word_encoder import WordEncoder
 
+# the plan of "put the apple in the basket"
+APPLE_TO_BASKET = [
+    Subtask(GO_TO, "apple"),
+    Subtask(PICK_UP, "apple"),
+    Subtask(GO_TO, "basket"),
+    Subtask(PLACE, "apple", "basket"),
+]
+
 
 def room_walls(v: float = 0.02) -> dict[str, MapObject]:
     """The four walls of the 5 m x 4.5 m test room, as map objects."""
@@ -66,13 +74,7 @@ def test_go_to_pick_up_go_to_place_on_the_dummy_robot(tmp_path: Path) -> None:
             return MemoryUpdate(memory, robot.base_pose())  # a perfect relocalisation
 
     ex = Executor(robot, _memory(), WordEncoder(), Config(), update=Updater(), work_dir=tmp_path)
-    plan = [
-        Subtask(GO_TO, "apple"),
-        Subtask(PICK_UP, "apple"),
-        Subtask(GO_TO, "basket"),
-        Subtask(PLACE, "apple", "basket"),
-    ]
-    log = ex.run(plan)
+    log = ex.run(APPLE_TO_BASKET)
     doc = json.loads(json.dumps(ex.episode(), default=str))
     assert [e.ok for e in log] == [True, True, True, True], doc
     assert doc["ok"] and doc["observations"] == 4 and len(calls) == 4

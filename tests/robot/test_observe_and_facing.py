@@ -7,12 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from dovsg.config import Config
-from dovsg.planning.plan import GO_TO, PICK_UP, PLACE, Subtask
 from dovsg.robot.executor import Executor, Memory, MemoryUpdate
 from dovsg.robot.memory_link import PICKED, PLACED, SkillEvent
 from dovsg.robot.protocol import Observation, RobotError
 from dovsg.robot.skill_go_to import facing_bearing
-from tests.robot.test_executor import _memory, _robot
+from tests.robot.test_executor import APPLE_TO_BASKET, _memory, _robot
 from tests.word_encoder import WordEncoder
 
 
@@ -46,13 +45,7 @@ def test_a_failed_capture_skips_the_update_and_its_event_reaches_the_next_one(
             return MemoryUpdate(memory, robot.base_pose())
 
     ex = Executor(robot, _memory(), WordEncoder(), Config(), update=Updater(), work_dir=tmp_path)
-    plan = [
-        Subtask(GO_TO, "apple"),
-        Subtask(PICK_UP, "apple"),
-        Subtask(GO_TO, "basket"),
-        Subtask(PLACE, "apple", "basket"),
-    ]
-    log = ex.run(plan)
+    log = ex.run(APPLE_TO_BASKET)
     assert [e.ok for e in log] == [True, True, True, True]
     pick = log[1].attempts[-1].detail["memory_update"]
     assert pick["applied"] is False and pick["refused"].startswith("capture:")

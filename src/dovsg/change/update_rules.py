@@ -309,6 +309,17 @@ def same_label_kind(a: MapObject, b: MapObject, cfg: ChangeConfig) -> bool:
     return t is not None and t >= cfg.reid_text_min
 
 
+def _share_on(new: MapObject, other: MapObject, radius: int) -> float:
+    """Share of ``new``'s voxels within ``radius`` voxels of ``other``'s (0 when their boxes,
+    padded by that radius, do not meet: the cheap test first)."""
+    lo, hi = new.voxels.bounds()
+    olo, ohi = other.voxels.bounds()
+    pad = radius * new.voxels.size
+    if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
+        return 0.0
+    return float(new.voxels.has_neighbour(other.voxels, radius).mean())
+
+
 def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Config) -> bool:
     """Fold a new object into an existing one of the same label it overlaps (ours).
 
@@ -321,9 +332,7 @@ def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
     tangerine the scan labelled orange; the two names' text cosine is 0.4).
     """
     new = objects[oid]
-    lo, hi = new.voxels.bounds()
     c = cfg.change
-    pad = c.duplicate_radius_vox * new.voxels.size
     best, best_share = None, c.duplicate_overlap
     for other in objects:
         if other.id not in existing or not len(other.voxels):
@@ -332,10 +341,7 @@ def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
         small = other.is_part == new.is_part and _extent(other) <= c.reid_unseen_max_extent_m
         if not kind and not small:
             continue
-        olo, ohi = other.voxels.bounds()
-        if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
-            continue
-        share = float(new.voxels.has_neighbour(other.voxels, c.duplicate_radius_vox).mean())
+        share = _share_on(new, other, c.duplicate_radius_vox)
         if not kind and share < c.in_place_fold_share:
             continue
         if share >= best_share:
@@ -360,8 +366,6 @@ def merge_new_duplicates(objects: ObjectMap, created: Sequence[str], cfg: Config
         new = objects[cid]
         if not len(new.voxels):
             continue
-        lo, hi = new.voxels.bounds()
-        pad = radius * new.voxels.size
         best, best_share = None, need
         for other_id in order[k + 1 :]:
             if other_id not in objects:
@@ -369,10 +373,7 @@ def merge_new_duplicates(objects: ObjectMap, created: Sequence[str], cfg: Config
             other = objects[other_id]
             if other.label != new.label or not len(other.voxels):
                 continue
-            olo, ohi = other.voxels.bounds()
-            if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
-                continue
-            share = float(new.voxels.has_neighbour(other.voxels, radius).mean())
+            share = _share_on(new, other, radius)
             if share >= best_share:
                 best, best_share = other, share
         if best is not None:
