@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dovsg.sim import trials
+from dovsg.sim import trial_feasibility, trials
 from dovsg.types import Intrinsics
 
 
@@ -32,8 +32,8 @@ def test_in_image_keeps_boxes_in_view_and_drops_those_behind_or_aside() -> None:
     intr = Intrinsics(100.0, 100.0, 80.0, 60.0, 160, 120)
     cam = np.eye(4)  # OpenCV axes: z forward
     box = (np.array([-0.05, -0.05, 1.95]), np.array([0.05, 0.05, 2.05]))
-    assert trials._in_image(cam, intr, *box)
+    assert trial_feasibility.in_image(cam, intr, *box)
     behind = (box[0] - [0, 0, 4.0], box[1] - [0, 0, 4.0])
-    assert not trials._in_image(cam, intr, *behind)
+    assert not trial_feasibility.in_image(cam, intr, *behind)
     aside = (box[0] + [3.0, 0, 0], box[1] + [3.0, 0, 0])  # 3 m to the side at 2 m depth
-    assert not trials._in_image(cam, intr, *aside)
+    assert not trial_feasibility.in_image(cam, intr, *aside)
