@@ -34,7 +34,6 @@ from dovsg.perception.pixelstats import PixelStatsEncoder
 from dovsg.perception.postprocess import (
     PostprocessParams,
     boxes_from_masks,
-    crops,
     fuse_visual,
 )
 from dovsg.types import RGBDFrame
@@ -236,12 +235,11 @@ class GeometricSegmenter:
         depth = np.asarray(frame.depth, dtype=np.float64)
         masks = upsample(np.stack([g.mask for g in segs]), s, depth, self.config.geometric)
         boxes = boxes_from_masks(masks)
-        masked, plain = crops(frame.rgb, masks, boxes, self.params.crop_padding_px)
-        visual = fuse_visual(
-            self.visual.encode_images(masked),
-            self.visual.encode_images(plain),
-            self.params.masked_crop_weight,
+        # the masked and plain crops' features (postprocess.crops), from one pass over the image
+        masked, plain = self.visual.encode_regions(
+            frame.rgb, masks, boxes, self.params.crop_padding_px
         )
+        visual = fuse_visual(masked, plain, self.params.masked_crop_weight)
         labels = [g.label for g in segs]
         names = list(dict.fromkeys(labels))
         text = dict(zip(names, self.text_encoder.encode_text(names), strict=True))

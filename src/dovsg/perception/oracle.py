@@ -42,7 +42,6 @@ from dovsg.perception.pixelstats import PixelStatsEncoder
 from dovsg.perception.postprocess import (
     PostprocessParams,
     boxes_from_masks,
-    crops,
     filter_segments,
     fuse_visual,
 )
@@ -190,12 +189,11 @@ class OraclePerception:
         if kept.index.size == 0:
             return []
         keep, masks, boxes = kept.index, kept.masks, kept.boxes
-        masked, plain = crops(frame.rgb, masks, boxes, self.params.crop_padding_px)
-        visual = fuse_visual(
-            self.visual.encode_images(masked),
-            self.visual.encode_images(plain),
-            self.params.masked_crop_weight,
+        # the masked and plain crops' features (postprocess.crops), from one pass over the image
+        masked, plain = self.visual.encode_regions(
+            frame.rgb, masks, boxes, self.params.crop_padding_px
         )
+        visual = fuse_visual(masked, plain, self.params.masked_crop_weight)
         labels = [labels[i] for i in keep]
         names = list(dict.fromkeys(labels))
         text = dict(zip(names, self.text_encoder.encode_text(names), strict=True))
