@@ -7,10 +7,13 @@ image-text encoder (CLIP) whose dimension matches the objects' visual features, 
 cosine is averaged in (the paper's CLIP text-vs-object query).
 
 "A on/in B" follows the release: the top ``top_a`` candidates for A and the top ``top_b`` for
-B, and the A closest to any B wins. Beyond the release, a pair the scene graph links (B is A's
-parent, or an ancestor) is preferred over a merely close pair, so "the cup on the tray" picks
-the cup standing on the tray over a cup next to it; and B candidates scoring far below the best
-B are dropped, so that a poorly matching "table" cannot stand in for "the bowl".
+B, and the A closest to any B wins (A candidates tied with the last of the top ``top_a`` count
+too: a cut among equal scores, say four objects all labelled "cup", would go by id, and "the
+cup on the desk" could lose the one cup on the desk). Beyond the release, a pair the scene
+graph links (B is A's parent, or an ancestor) is preferred over a merely close pair, so "the
+cup on the tray" picks the cup standing on the tray over a cup next to it; and B candidates
+scoring far below the best B are dropped, so that a poorly matching "table" cannot stand in
+for "the bowl".
 """
 
 from __future__ import annotations
@@ -148,6 +151,16 @@ def score_objects(
     return [(objs[i], float(scores[i])) for i in order]
 
 
+def _top_with_ties(
+    ranked: list[tuple[MapObject, float]], k: int, tol: float = 1e-9
+) -> list[tuple[MapObject, float]]:
+    """The first ``k`` of ``ranked`` (best first) and any scoring the same as the k-th."""
+    if len(ranked) <= k or k < 1:
+        return ranked[: max(k, 0)]
+    floor = ranked[k - 1][1] - tol
+    return [r for r in ranked if r[1] >= floor]
+
+
 def _link(graph: SceneGraph, a: str, b: str) -> str | None:
     if graph.parent(a) == b:
         return "parent"
@@ -179,7 +192,7 @@ def query_objects(
     if parsed.anchor is None:
         cands = [Candidate(o.id, o.label, s) for o, s in ranked_a[:limit]]
         return QueryResult(text, parsed, cands)
-    top_a = ranked_a[: cfg.top_a]
+    top_a = _top_with_ties(ranked_a, cfg.top_a)
     top_b = score_objects(parsed.anchor, objs, encoder)[: cfg.top_b]
     use_links = parsed.relation in ("on", "inside", "belong")
     b_floor = link_ratio * top_b[0][1] if top_b else 0.0

@@ -20,7 +20,10 @@ along the plan are planned as the executor plans; the modified object must be ma
 is after the change (seen well from task 1's stances, and but for an Appearance by enough
 frames of the room's scan, which the rebuild method re-walks), and the arm must reach a grasp
 of it from its stance (a pepper low in an opened drawer in front of a counter is not). Of the
-objects an opened drawer reveals, task 2 takes one the robot can grasp and name. Rejected draws
+objects an opened drawer reveals, task 2 takes one the robot can grasp and name. An object
+whose label repeats may be named by its support ("the cup on the desk", :func:`support_names`)
+when that is unambiguous in the room and the robot's grounding of the phrase on the initial map
+finds it (the map's scene graph links it to that support). Rejected draws
 are cached per trial folder (``failed-draws.json``, keyed by the checks' version and the map),
 so a rerun does not redraw them.
 """
@@ -109,6 +112,36 @@ def instruction_names(world: SimWorld) -> dict[str, str]:
     return names
 
 
+Grounds = Callable[[str, str], bool]  # (phrase, gt id): the phrase grounds to that instance
+
+
+def support_names(
+    instances: Sequence[Instance],
+    parents: dict[str, tuple[str, str]],
+    named: dict[str, str],
+    grounds: Grounds | None = None,
+) -> dict[str, str]:
+    """gt id -> "<label> on the <support>" for objects ``named`` leaves out (a duplicated
+    label, equal colours): the object stands on a piece of furniture ``named`` names, no other
+    object with its label stands on that one (the instruction is unambiguous in the room), and
+    ``grounds(phrase, gt_id)`` (the robot's grounding of the phrase on its map, when given)
+    finds this very object. ``parents``: gt id -> (parent gt id, relation)."""
+    furniture = {i.gt_id for i in instances if i.category == "furniture" and i.gt_id in named}
+    objects = [i for i in instances if i.category == "object"]
+    pairs = Counter((i.label, parents.get(i.gt_id, ("", ""))[0]) for i in objects)
+    out: dict[str, str] = {}
+    for i in objects:
+        parent, relation = parents.get(i.gt_id, ("", ""))
+        if i.gt_id in named or relation != "on" or parent not in furniture:
+            continue
+        if pairs[(i.label, parent)] != 1:
+            continue
+        phrase = f"{i.label} on the {named[parent]}"
+        if grounds is None or grounds(phrase, i.gt_id):
+            out[i.gt_id] = phrase
+    return out
+
+
 def _plan(a: str, b: str, x: str, c: str) -> dict[str, Any]:
     """The plan JSON of formats.md (the paper's conventions: Go to, Pick up, Place)."""
     steps: list[dict[str, Any]] = []
@@ -187,19 +220,25 @@ def _try_trial(
     nav_voxels: Sequence[Any] | None = None,
     nav_floor: Any = None,
     nav_points: Callable[[str], Any] | None = None,
+    grounds: Grounds | None = None,
 ) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
         initial_names = instruction_names(world)
+        before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
+        by_support: dict[str, str] = {}
+        if grounds is not None:  # duplicates named by what they stand on
+            by_support = support_names(world.instances, parent_map(before), initial_names, grounds)
+        # a Positional Shift moves the object to another support: its old one no longer names it
+        changeable = initial_names if level == "positional" else {**initial_names, **by_support}
         reach = (
             reach_of(run, world, cfg, nav_voxels, nav_floor) if executable else None
         )  # the unchanged world's
         ctx.nameable = lambda i: (
-            i.gt_id in initial_names
+            i.gt_id in changeable
             and (reach is None or reach.graspable(world, i))
             and (known is None or level == "appearance" or known(i.gt_id))
         )
-        before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         try:
             entries = apply_level(ctx, level)
         except SimError:
@@ -208,6 +247,11 @@ def _try_trial(
         after = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         fill_parents(entries, before, after)
         names = instruction_names(world)
+        parents = parent_map(after)
+        if by_support:
+            # a support name holds while the change leaves it true and unambiguous
+            now = support_names(world.instances, parents, names)
+            names.update({g: n for g, n in now.items() if by_support.get(g) == n})
         focus = [
             e
             for e in entries
@@ -224,7 +268,6 @@ def _try_trial(
             ]
             focus = doable or focus
         x = world.instance_by_key(focus[0]["key"])
-        parents = parent_map(after)
         by_gt = {i.gt_id: i for i in world.instances}
         if x.gt_id not in names:
             REJECTIONS["modified object not nameable"] += 1
@@ -267,6 +310,13 @@ def _try_trial(
         tried = False
 
         def wanted(who: list[Instance]) -> bool:
+            a_, b_, x_, _ = who
+            by_parent = x_.gt_id in by_support and names[x_.gt_id] == by_support[x_.gt_id]
+            if by_parent and a_.label == x_.label and b_.gt_id == x_parent:
+                # task 1 puts another object of x's label on x's support: "the cup on the
+                # desk" would no longer tell them apart in task 2
+                REJECTIONS["task 1 makes the support name ambiguous"] += 1
+                return False
             if accept is None:
                 return True
             ok = accept({"objects": [i.gt_id for i in who], "names": [names[i.gt_id] for i in who]})
@@ -363,7 +413,7 @@ def _describe(
     }
 
 
-DRAW_VERSION = 4  # bump when the executable draw's checks change: cached failures expire
+DRAW_VERSION = 5  # bump when the executable draw's checks change: cached failures expire
 FAILED_DRAWS = "failed-draws.json"
 
 
@@ -413,6 +463,7 @@ def generate_trials(
     nav_voxels: Sequence[Any] | None = None,
     nav_floor: Any = None,
     nav_points: Callable[[str], Any] | None = None,
+    grounds: Grounds | None = None,
 ) -> list[Path]:
     """Write ``count`` trials of ``level`` under ``RUN/<folder>``; returns the trial files.
 
@@ -425,7 +476,10 @@ def generate_trials(
     ``nav_voxels``: judge reachability on these voxels' grid (the map the robot will plan on)
     instead of the oracle grid (keep the same list object between calls: it keys a cache);
     ``nav_floor``: that map's floor cells (its free-space evidence, as the executor's);
-    ``nav_points(gt_id)``: the map's points of an instance (the Go to stances aim at them)."""
+    ``nav_points(gt_id)``: the map's points of an instance (the Go to stances aim at them);
+    ``grounds(phrase, gt_id)``: whether the robot's grounding on the initial map finds that
+    instance for the phrase; with it, duplicates may be named by their support
+    (:func:`support_names`)."""
     run = Path(run)
     if level not in LEVELS:
         raise SimError(f"unknown change level {level!r} (known: {', '.join(LEVELS)})")
@@ -452,6 +506,7 @@ def generate_trials(
                 nav_voxels,
                 nav_floor,
                 nav_points,
+                grounds,
             )
             if trial is not None:
                 trial["attempts"] = attempt + 1

@@ -159,6 +159,39 @@ def known_in_map(memory: Path, run: Path) -> Callable[[str], bool]:
 def map_points(memory: Path, run: Path) -> Callable[[str], Any]:
     """``points(gt_id)``: the voxel centres of the initial map's object for the instance (as
     :func:`known_in_map` matches them; the largest when several), or None."""
+    match = map_objects(memory, run)
+
+    def points(gt_id: str) -> Any:
+        obj = match(gt_id)
+        return None if obj is None else obj.voxels.centres()
+
+    return points
+
+
+def grounds_in_map(memory: Path, run: Path, cfg: Config) -> Callable[[str, str], bool]:
+    """``grounds(phrase, gt_id)``: the executor's grounding of ``phrase`` on the initial map
+    (its objects, scene graph and text encoder, as every method starts task 1) picks the map
+    object of that instance (:func:`map_objects`)."""
+    from dovsg.eval.longterm.episode import text_encoder
+    from dovsg.memory import load_memory
+    from dovsg.planning.grounding import Grounded, ground
+
+    snap = load_memory(memory, 1, keyframes=False)
+    match = map_objects(memory, run)
+
+    def grounds(phrase: str, gt_id: str) -> bool:
+        obj = match(gt_id)
+        if obj is None:
+            return False
+        got = ground(phrase, snap.objects, snap.graph, text_encoder(cfg), cfg.grounding, cfg.graph)
+        return isinstance(got, Grounded) and got.id == obj.id
+
+    return grounds
+
+
+def map_objects(memory: Path, run: Path) -> Callable[[str], Any]:
+    """``match(gt_id)``: the initial map's object for the instance (same label, centroid within
+    5 cm of its true box; the largest when several), or None."""
     from dovsg.memory import load_memory
 
     snap = load_memory(memory, 1, keyframes=False)
@@ -173,12 +206,12 @@ def map_points(memory: Path, run: Path) -> Callable[[str], Any]:
 
     memo: dict[str, Any] = {}
 
-    def points(gt_id: str) -> Any:
+    def match(gt_id: str) -> Any:
         if gt_id not in memo:
-            memo[gt_id] = _points(gt_id)
+            memo[gt_id] = _match(gt_id)
         return memo[gt_id]
 
-    def _points(gt_id: str) -> Any:
+    def _match(gt_id: str) -> Any:
         if gt_id not in boxes:
             return None
         label, lo, hi = boxes[gt_id]
@@ -189,9 +222,9 @@ def map_points(memory: Path, run: Path) -> Callable[[str], Any]:
         ]
         if not hits:
             return None
-        return max(hits, key=lambda o: len(o.voxels)).voxels.centres()
+        return max(hits, key=lambda o: len(o.voxels))
 
-    return points
+    return match
 
 
 _VOXELS: dict[str, list[Any]] = {}
@@ -233,6 +266,7 @@ def ensure_trials(
     def known(gt_id: str) -> bool:
         return points(gt_id) is not None
 
+    grounds = grounds_in_map(paths.memory(room_id), run, cfg)
     voxels = _map_voxels(paths.memory(room_id))
     floor = _map_floor(paths.memory(room_id), cfg)
     out = []
@@ -252,6 +286,7 @@ def ensure_trials(
                 nav_voxels=voxels,
                 nav_floor=floor,
                 nav_points=points,
+                grounds=grounds,
             )
         out.append(trial)
     return out
@@ -275,7 +310,9 @@ __all__ = [
     "ScanOptions",
     "TrialKey",
     "ensure_trials",
+    "grounds_in_map",
     "known_in_map",
+    "map_objects",
     "map_points",
     "parse_levels",
     "prepare_room",
