@@ -15,6 +15,8 @@ from dovsg.manipulation import (
     place_candidates,
 )
 from dovsg.planning.grounding import Grounded
+from dovsg.robot.protocol import MotionResult
+from dovsg.types import Pose
 
 if TYPE_CHECKING:
     pass
@@ -39,7 +41,7 @@ class PlaceSkill(ExecutorBase):
             return Attempt(False, str(exc), target.id)
         attempt = self._place_from(cands, target)
         step = self.cfg.executor.reach_step_m
-        if attempt.ok or not _out_of_reach(attempt.reason):
+        if attempt.ok or not _any_out_of_reach(attempt.reason):
             return attempt
         short, where = self._reach_gap(cands, attempt.reason)
         if step <= 0:
@@ -53,7 +55,7 @@ class PlaceSkill(ExecutorBase):
             again = Attempt(False, str(exc), target.id)
         again.detail["stepped_closer_m"] = moved
         if not again.ok:
-            if _out_of_reach(again.reason):
+            if _any_out_of_reach(again.reason):
                 again = self._with_reach(again, *self._reach_gap(cands, again.reason))
             again.reason = f"{attempt.reason}; after stepping {moved:.2f} m closer: {again.reason}"
         return again
@@ -95,19 +97,23 @@ class PlaceSkill(ExecutorBase):
         home = self.robot.arm_joints()
         reasons: list[str] = []
         for n, cand in enumerate(cands, 1):
-            res = self.robot.move_arm_pose(cand.pre)
+            res, raised = self._to_drop_pose(cand.pre)
             if not res.ok:
                 x, y = cand.centre_xy
                 reasons.append(f"{cand.kind} drop pose at ({x:.2f}, {y:.2f}): {res.reason}")
+                self.robot.move_arm_joints(home)  # the next centre swings from home again
                 continue
-            # down to the release height (halfway when a rim is in the way; else release here)
+            # down to the release height: the lowest of a few heights down the line the arm
+            # takes (a rim, or more of the held object below the gripper than its points
+            # showed, stops it higher); else release where it is
+            top = cand.pre[2, 3] + raised
             lowered = 0.0
-            if cand.release[2, 3] < cand.pre[2, 3] - 1e-3:
-                half = cand.release.copy()
-                half[2, 3] = (cand.pre[2, 3] + cand.release[2, 3]) / 2
-                for pose in (cand.release, half):
+            if cand.release[2, 3] < top - 1e-3:
+                for frac in (1.0, 0.75, 0.5, 0.25):
+                    pose = cand.release.copy()
+                    pose[2, 3] = top - frac * (top - cand.release[2, 3])
                     if self.robot.move_arm_line(pose).ok:
-                        lowered = float(cand.pre[2, 3] - pose[2, 3])
+                        lowered = float(top - pose[2, 3])
                         break
             release_world = self.robot.base_pose() @ self.robot.tcp_pose()
             self.robot.open_gripper()
@@ -120,6 +126,8 @@ class PlaceSkill(ExecutorBase):
                 "lowered_m": round(lowered, 3),
                 "tried": n,
             }
+            if raised:
+                detail["raised_m"] = round(raised, 3)
             if reasons:
                 detail["refused"] = reasons
             if ok and self._grasp_world is not None:
@@ -128,6 +136,28 @@ class PlaceSkill(ExecutorBase):
                 detail["moved_m"] = round(float(np.linalg.norm(self._moved[:3, 3])), 3)
             return Attempt(ok, "" if ok else "still holding after opening", target.id, detail)
         return Attempt(False, "drop pose: " + "; ".join(reasons), target.id, {})
+
+    def _to_drop_pose(self, pre: Pose) -> tuple[MotionResult, float]:
+        """The arm to the drop pose ``pre``, or as close above it as it gets: when the swing
+        there sweeps the held object through a neighbour (the target's own front edge, a
+        candle beside the drop centre), from straight above it; when the pose itself
+        collides (the object hangs lower than its points showed), raised in thirds of
+        ``executor.approach_above_m``. Returns the motion's result and how much higher the
+        arm ended than ``pre``; every motion is still checked for collisions."""
+        step = self.cfg.executor.approach_above_m / 3
+        first: MotionResult | None = None
+        for k in range(4):
+            pose = pre.copy()
+            pose[2, 3] += k * step
+            res = self.robot.move_arm_pose(pose)
+            if not res.ok and res.collision is not None:
+                res = self._via_above(pose)
+            if res.ok:
+                return res, k * step
+            first = first or res
+            if res.collision is None and "reach" in res.reason:
+                break  # out of reach: higher is farther
+        return (first or res), 0.0
 
 
 def _reach_shortfall(reason: str) -> float:
@@ -139,9 +169,10 @@ def _reach_shortfall(reason: str) -> float:
     return max(0.0, min(gaps)) if gaps else 0.0
 
 
-def _out_of_reach(reason: str) -> bool:
-    """Every grasp candidate failed on the arm's reach (IK), none on a collision or width."""
-    parts = [r for r in reason.split("; ") if r]
-    return bool(parts) and all(
-        any(k in r for k in ("IK", "inverse-kinematics", "reach")) for r in parts
+def _any_out_of_reach(reason: str) -> bool:
+    """Some drop centre failed on the arm's reach alone: a step closer may bring it in reach
+    (the paper's formula pose, last, may fail on a neighbour at the same time)."""
+    return any(
+        any(k in r for k in ("IK", "inverse-kinematics", "reach")) and "refused" not in r
+        for r in reason.split("; ")
     )
