@@ -47,8 +47,8 @@ def _refusing(floor_z: float, swing_z: float | None = None) -> tuple[DummyRobot,
             return MotionResult(False, f"arm motion refused: {hit.describe()}", hit)
         return pose_move(target)
 
-    robot.move_arm_pose = move_pose  # type: ignore[method-assign]
-    robot.move_arm_line = move_line  # type: ignore[method-assign]
+    robot.move_arm_pose = move_pose  # type: ignore[method-assign,assignment]
+    robot.move_arm_line = move_line  # type: ignore[method-assign,assignment]
     return robot, asked
 
 
