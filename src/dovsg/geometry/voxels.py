@@ -264,11 +264,19 @@ class VoxelSet:
         return (self.indices().astype(np.float64) + 0.5) * self.size
 
     def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Lowest and highest voxel centre (raises on an empty set)."""
+        """Lowest and highest voxel centre (raises on an empty set); read-only arrays.
+
+        Computed once per set (the arrays never change): a memory update asks every map
+        object's bounds several times, most of them untouched since the last update."""
+        cached = self.__dict__.get("_bounds")
+        if cached is not None:
+            return cached
         if not len(self):
             raise VoxelError("an empty voxel set has no bounds")
         c = self.centres()
-        return c.min(axis=0), c.max(axis=0)
+        out = (_readonly(c.min(axis=0)), _readonly(c.max(axis=0)))
+        object.__setattr__(self, "_bounds", out)
+        return out
 
     def equals(self, other: VoxelSet) -> bool:
         """Same voxels, counts and (to float32 precision) colours."""
