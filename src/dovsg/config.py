@@ -250,6 +250,18 @@ class MappingConfig:
     merge_containment_min_text: float = param(
         0.9, "ours: issue 6 bench", "(cos+1)/2 of the labels for the containment rule"
     )
+    small_beside_large_ratio: float = param(
+        0.2,
+        "ours: a spoon on a table",
+        "a detection or object with fewer voxels than this share of the other's needs "
+        "small_beside_large_min_text to associate/merge with it; 0 = off",
+    )
+    small_beside_large_min_text: float = param(
+        0.8,
+        "ours: MiniLM label pairs",
+        "(cos+1)/2 of the labels for a small-beside-large pair: thing-on-furniture pairs reach "
+        "0.76 (mug / coffee table), most synonyms score 0.79-0.93",
+    )
     ownership_ties: str = param(
         "smaller",
         "ours: issue 6 bench",

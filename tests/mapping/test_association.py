@@ -12,6 +12,7 @@ from dovsg.mapping.association import (
     feature_similarity,
     greedy_assign,
     hash_geometric,
+    labels_compatible,
     score_matrix,
 )
 from dovsg.mapping.lifting import LiftedDetection, voxel_extent
@@ -98,7 +99,7 @@ def test_text_gate_keeps_small_objects_off_their_support() -> None:
     keys = LiftedDetection.of(_cube((0.02, 0.02, 0.09), n=2), "keys", 0.9, v, keys_text)
     gated = score_matrix([keys], _table([table]), MappingConfig(), "hash")
     assert gated[0, 0] == -np.inf  # labels too different: the keys start their own object
-    open_cfg = MappingConfig(min_text_similarity=0.0)
+    open_cfg = MappingConfig(min_text_similarity=0.0, small_beside_large_ratio=0.0)
     s = score_matrix([keys], _table([table]), open_cfg, "hash")[0, 0]
     assert s == pytest.approx(0.5 * 1.0 + 0.4 * 1.0 + 0.1 * 0.5)  # the paper's rule joins them
 
@@ -142,3 +143,33 @@ def test_sampled_geometric_score_is_close_to_the_full_one() -> None:
     sampled = hash_geometric(probe, obj, 1, probe.centres(), box)
     assert 0.05 < full < 0.95
     assert abs(sampled - full) < 0.03
+
+
+def _text_pair(similarity: float) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit label features whose (cos + 1) / 2 is ``similarity``."""
+    c = 2.0 * similarity - 1.0
+    return _unit([1, 0]), _unit([c, float(np.sqrt(1.0 - c * c))])
+
+
+def test_small_beside_large_needs_closer_labels() -> None:
+    cfg = MappingConfig()
+    assert labels_compatible(None, 10, 10_000, cfg)  # no text feature: no gate
+    assert labels_compatible(0.75, 900, 1000, cfg)  # alike in size: the plain 0.7 gate
+    assert not labels_compatible(0.69, 900, 1000, cfg)
+    assert not labels_compatible(0.75, 100, 1000, cfg)  # a spoon beside its table
+    assert not labels_compatible(0.75, 1000, 100, cfg)  # whichever side is the small one
+    assert labels_compatible(0.84, 100, 1000, cfg)  # table / dining table
+    assert labels_compatible(0.75, 100, 1000, MappingConfig(small_beside_large_ratio=0.0))
+
+
+def test_a_spoon_detection_on_a_table_does_not_join_the_table() -> None:
+    v = _unit([1, 0])
+    table_text, spoon_text = _text_pair(0.75)  # above the plain gate, as MiniLM's pairs are
+    table = _obj("o0", _cube((0, 0, 0), n=10), v, table_text)
+    spoon = LiftedDetection.of(_cube((0.02, 0.02, 0.09), n=2), "spoon", 0.9, v, spoon_text)
+    view = LiftedDetection.of(_cube((0, 0, 0), n=4), "dining table", 0.9, v, _text_pair(0.84)[1])
+    scores = score_matrix([spoon, view], _table([table]), MappingConfig(), "hash")
+    assert scores[0, 0] == -np.inf  # the spoon starts its own object
+    assert scores[1, 0] > MappingConfig().sim_threshold  # a partial view under a synonym joins
+    off = MappingConfig(small_beside_large_ratio=0.0)
+    assert score_matrix([spoon], _table([table]), off, "hash")[0, 0] > off.sim_threshold

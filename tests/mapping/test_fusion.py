@@ -176,3 +176,19 @@ def test_add_view_equals_the_voxel_union() -> None:
         assert np.array_equal(got.counts, want.counts)
         assert np.allclose(got.colours, want.colours, atol=1e-5)
         assert not got.keys.flags.writeable
+
+
+def test_a_mapped_spoon_is_not_merged_into_the_table_it_lies_on() -> None:
+    f = _unit([1, 0])
+    c = 2.0 * 0.75 - 1.0  # label similarity 0.75: above the plain gate (0.7)
+    table = MapObject("o0", "table", _slab((0, 0, 0), (40, 40, 2)), f, f, 20)
+    spoon = MapObject(
+        "o1", "spoon", _slab((0.1, 0.1, 0.02), (10, 2, 1)), f, _unit([c, (1 - c * c) ** 0.5]), 4
+    )
+    cfg = MappingConfig()
+    assert pair_score(table, spoon, cfg) == -np.inf
+    m = _map(table, spoon)
+    assert merge_similar(m, cfg) == 0 and sorted(m.ids()) == ["o0", "o1"]
+    # the plain gate alone lets the table swallow it
+    off = MappingConfig(small_beside_large_ratio=0.0)
+    assert pair_score(table, spoon, off) > off.merge_threshold

@@ -24,6 +24,14 @@ and bedroom the gate raised recall from 0.89 / 0.72 to 0.94 / 0.88 at about equa
 (over-segmentation rose from 0.06 / 0.03 to 0.08 / 0.19: those objects now exist, but their
 support still holds some of their voxels).
 
+Small beside large (ours, ``mapping.small_beside_large_ratio`` = 0.2 and
+``small_beside_large_min_text`` = 0.8): when one side has fewer voxels than a fifth of the
+other's, the gate rises to 0.8. A spoon on a table is adjacent to the table everywhere, and
+MiniLM scores thing-on-furniture label pairs up to 0.76 (spoon / dining table 0.72, mug /
+coffee table 0.76), so the plain gate let a memory update merge a mapped spoon into the
+table, whose label then drifted to "spoon". Partial views of furniture keep joining it under
+their usual names (table / dining table 0.84).
+
 Each detection joins its best-scoring object if s > delta_sim (0.75), else it starts a new
 object (greedy, many detections may join one object, as in the release).
 
@@ -82,6 +90,17 @@ def feature_similarity(
     if a is None or b is None or a.shape != b.shape:
         return None
     return float((np.dot(a, b) + 1.0) / 2.0)
+
+
+def labels_compatible(text: float | None, n_a: int, n_b: int, cfg: MappingConfig) -> bool:
+    """Whether two label features (their (cos + 1) / 2, None when missing) may associate or
+    merge: the plain gate, raised for a pair where one side is far smaller than the other."""
+    if text is None:
+        return True
+    need = cfg.min_text_similarity
+    if min(n_a, n_b) < cfg.small_beside_large_ratio * max(n_a, n_b):
+        need = max(need, cfg.small_beside_large_min_text)
+    return text >= need
 
 
 def combine(geo: float, vis: float | None, text: float | None, cfg: MappingConfig) -> float:
@@ -195,7 +214,7 @@ def score_matrix(
             if obj.is_part != det.is_part:
                 continue
             text = feature_similarity(det.text_feature, obj.text_feature)
-            if text is not None and text < cfg.min_text_similarity:
+            if not labels_compatible(text, len(det.voxels), len(obj.voxels), cfg):
                 continue  # gated before the geometry, in both methods
             if method == "hash":
                 geo = hash_geometric(

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from dovsg.config import MappingConfig
 from dovsg.geometry.voxels import VoxelError, VoxelSet, sorted_lookup
-from dovsg.mapping.association import combine, feature_similarity
+from dovsg.mapping.association import combine, feature_similarity, labels_compatible
 from dovsg.mapping.lifting import LiftedDetection, denoise_voxels, voxel_extent
 from dovsg.mapping.objects import MapObject, ObjectMap
 from dovsg.perception.base import normalise_rows
@@ -149,8 +149,8 @@ def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
         return -np.inf
     vis = feature_similarity(a.visual_feature, b.visual_feature)
     text = feature_similarity(a.text_feature, b.text_feature)
-    if text is not None and text < cfg.min_text_similarity:
-        return -np.inf
+    if not labels_compatible(text, len(a.voxels), len(b.voxels), cfg):
+        return -np.inf  # a spoon beside the table it lies on stays a spoon
     r = cfg.nn_radius_voxels
     geo = max(
         float(a.voxels.has_neighbour(b.voxels, r).mean()),
