@@ -565,11 +565,24 @@ class ChangeConfig:
     in_place_tolerance_m: float = param(
         0.03, "ours", "a stored voxel is measured in place when a view's depth there is this close"
     )
+    in_place_colour_max: float = param(
+        0.15,
+        "ours: bench changes",
+        "... and its observed colour this close (RGB distance) when a move is undone: a thin "
+        "object's table lies within the depth tolerance of its old voxels (static objects in "
+        "view lose 0.03-0.2 of their in-place share to this, a remote moved 7 cm 0.6); 0: off",
+    )
     reid_unseen_max_in_place: float = param(
         0.3,
         "ours: bench changes",
         "an unobserved object whose voxels the views measure in place this much is still there: "
         "never re-identified elsewhere (a drawer front 'moved' 0.6 m onto its neighbour)",
+    )
+    part_moved_removed_fraction: float = param(
+        0.1,
+        "ours: bench changes",
+        "moved_removed_fraction for a part a new piece of its kind may join (a drawer pulled "
+        "out lost 15 % of its voxels, the rest hidden behind its own pulled front)",
     )
     partial_move_reach_m: float = param(
         0.5,

@@ -56,13 +56,13 @@ def test_opened_drawer_front_joins_its_drawer() -> None:
     removal = RemovalOutcome(new, {"o1": len(old_drawer.voxels) - len(kept.voxels)})
     n_kept, n_front = len(kept.voxels), len(front.voxels)
     folded = join_partly_moved(new, old, ["o9", "o8", "o7"], removal, cfg)
-    assert folded == ["o9"]
+    assert folded == {"o9": "o1"}
     assert "o9" not in new and len(new["o1"].voxels) == n_kept + n_front
     # an object that lost nothing takes no new piece
     new2 = ObjectMap()
     for o in (old_drawer, front):
         new2.add(MapObject(o.id, o.label, o.voxels, vis))
-    assert join_partly_moved(new2, old, ["o9"], RemovalOutcome(new2, {"o1": 0}), cfg) == []
+    assert join_partly_moved(new2, old, ["o9"], RemovalOutcome(new2, {"o1": 0}), cfg) == {}
 
 
 def test_two_pieces_of_one_new_object_merge() -> None:

@@ -132,10 +132,13 @@ def detect_changes(
     reidentified: set[str],
     cfg: ChangeConfig,
     found_only: AbstractSet[str] = frozenset(),
+    joined: AbstractSet[str] = frozenset(),
 ) -> list[Change]:
     """The change list between the maps before and after an update (ids already re-identified).
 
-    New objects in ``found_only`` get kind :data:`FOUND` (see :func:`promote_contents`)."""
+    New objects in ``found_only`` get kind :data:`FOUND` (see :func:`promote_contents`).
+    Objects in ``joined`` took a new piece of their kind beside them (an opened drawer's
+    front): that is evidence of a move as strong as a re-identification."""
     out: list[Change] = []
     for oid in sorted(set(old.ids()) | set(new.ids()), key=lambda s: (len(s), s)):
         a = old.objects.get(oid)
@@ -170,12 +173,17 @@ def detect_changes(
             added = _far_added(a, b)
             strong = (
                 oid in reidentified
+                or oid in joined
                 or removed >= cfg.moved_removed_fraction * len(a.voxels)
                 or added >= cfg.moved_added_fraction * len(b.voxels)
             )
             # added voxels alone (nothing seen through, no re-identification) also come from
             # seeing a kept object's other side: a salt shaker "moved" 4 cm that way (ours)
-            weak = oid not in reidentified and removed < cfg.moved_removed_fraction * len(a.voxels)
+            weak = (
+                oid not in reidentified
+                and oid not in joined
+                and removed < cfg.moved_removed_fraction * len(a.voxels)
+            )
             least = cfg.moved_min_m
             if weak:  # the other side of a large object shifts its centroid more (ours)
                 extent = float(np.max(np.subtract(*a.voxels.bounds()[::-1])))
@@ -193,6 +201,7 @@ def detect_changes(
                             "voxels_added": added,
                             "shift_m": round(shift, 4),
                             "reidentified": oid in reidentified,
+                            **({"joined_piece": True} if oid in joined else {}),
                         },
                     )
                 )

@@ -58,11 +58,14 @@ from dovsg.change.update_rules import (
     absorb_resighted,
     carry_parts,
     drop_old_place,
+    fold_fragments,
+    found_elsewhere,
     join_partly_moved,
     keep_measured_in_place,
     merge_new_duplicates,
     observed_in_place_shares,
     pair_lone_kinds,
+    partly_gone,
     reidentify_slid_parts,
     restore_merged,
     seen_empty_shares,
@@ -172,7 +175,8 @@ def update_objects(
     ]
     # an object that lost part of its voxels with a new one of its kind beside it moved in
     # part (an opened drawer's front): the new piece joins it (ours)
-    for cid in join_partly_moved(new_map, objects, appeared, removal, cfg):
+    joined = join_partly_moved(new_map, objects, appeared, removal, cfg)
+    for cid in joined:
         created.remove(cid)
         appeared.remove(cid)
     # a large move leaves the old place out of the new views, so the old copy is neither seen
@@ -191,7 +195,12 @@ def update_objects(
         in_place = observed_in_place_shares(unseen, views, cfg.change.in_place_tolerance_m)
         unseen = [o for o in unseen if in_place[o.id] < cfg.change.reid_unseen_max_in_place]
     label_count = Counter(o.label for o in objects)
+    # a small object the views saw through in part but did not re-detect (a banana 44 % seen
+    # through, the rest hidden behind its bowl's rim) left in part: it is as lost as a deleted
+    # one when a new object of its kind appeared (ours, see partly_gone)
+    partly = partly_gone(objects, new_map, removal, cfg.change)
     for group, cosine in (
+        (partly, cfg.change.reid_visual_min),
         (unseen, cfg.change.reid_unseen_visual_min),
         ([o for o in unseen if label_count[o.label] == 1], cfg.change.reid_unique_visual_min),
     ):
@@ -201,17 +210,42 @@ def update_objects(
         for new_id, old_id in reidentify(free, rest, strict).items():
             new_map.remove(old_id)  # the stale copy at the old place
             renames[new_id] = old_id
-    # what is left of the lost objects and the new ones: a lone pair of one kind is one
-    # object moved, seen from another side (ours; see pair_lone_kinds)
-    paired = set(renames.values())
+    # an object first mapped now in a place no stored view saw, the same label as a unique
+    # unobserved map object and its look (cosine >= reid_unseen_visual_min): that object
+    # moved out of the stored views' sight (ours, see found_elsewhere)
     renames.update(
-        pair_lone_kinds(
-            [o for o in lost if o.id not in paired and o.id not in new_map],
-            [new_map[c] for c in pending if c not in renames and c in new_map],
+        found_elsewhere(
+            [o for o in unseen if label_count[o.label] == 1 and o.id in new_map],
+            [
+                new_map[c]
+                for c in pending
+                if c not in renames and c not in appeared and c in new_map
+            ],
+            new_map,
+            removal,
             cfg.change,
         )
     )
+    for old_id in set(renames.values()) - {o.id for o in lost}:
+        if old_id in new_map:
+            new_map.remove(old_id)
+    # what is left of the lost objects and the new ones: a lone pair of one kind is one
+    # object moved, seen from another side (ours; see pair_lone_kinds)
+    paired = set(renames.values())
+    lone = pair_lone_kinds(
+        [o for o in lost if o.id not in paired and o.id not in new_map]
+        + [o for o in partly if o.id not in paired and o.id in new_map],
+        [new_map[c] for c in pending if c not in renames and c in new_map],
+        cfg.change,
+    )
+    for old_id in lone.values():
+        if old_id in new_map:  # a partly seen-through one: its stale rest goes
+            new_map.remove(old_id)
+    renames.update(lone)
     rename(new_map, renames)
+    # pieces of a re-identified object under another label (a banana's tip called plantain)
+    folded = set(fold_fragments(new_map, created, set(renames.values()), cfg))
+    created = [c for c in created if c not in folded]
     old_with_held = copy_objects(objects)
     for h in held:
         if h.id not in old_with_held:
@@ -229,6 +263,7 @@ def update_objects(
         set(renames.values()),
         cfg.change,
         found_only,
+        joined=set(joined.values()),
     )
     changes = keep_measured_in_place(changes, new_map, objects, views, cfg)
     changes = [drop_old_place(new_map, objects, c) for c in changes]

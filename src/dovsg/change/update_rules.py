@@ -51,16 +51,23 @@ def seen_empty_shares(
 
 
 def observed_in_place_shares(
-    objects: Sequence[MapObject], views: Sequence[RGBDFrame], tolerance_m: float
+    objects: Sequence[MapObject],
+    views: Sequence[RGBDFrame],
+    tolerance_m: float,
+    colour_max: float | None = None,
 ) -> dict[str, float]:
     """Share of each object's voxels whose surface some view measures where it is (inside
     the image, valid depth within ``tolerance_m`` of the voxel's): such an object is still
-    there, whether or not a detection associated with it."""
+    there, whether or not a detection associated with it. With ``colour_max`` the observed
+    colour must also lie within that RGB distance of the voxel's: a phone or remote 1-2 cm
+    thick that left its table has the table's surface measured within the tolerance of its
+    old voxels, in the table's colour."""
     from dovsg.geometry.camera import project
 
     if not objects:
         return {}
     centres = np.concatenate([o.voxels.centres() for o in objects])
+    objects_colours = np.concatenate([np.asarray(o.voxels.colours) for o in objects])
     hit = np.zeros(len(centres), dtype=bool)
     for v in views:
         if v.pose is None:
@@ -71,6 +78,10 @@ def observed_in_place_shares(
         w = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, v.intrinsics.height - 1)
         d = np.asarray(v.depth, dtype=np.float64)[w, u]
         ok = (d > 0) & (np.abs(d - z[idx]) <= tolerance_m) & ~v.excluded_mask[w, u]
+        if colour_max is not None:
+            seen = np.asarray(v.rgb[w, u], dtype=np.float32) / np.float32(255.0)
+            colours = np.asarray(objects_colours[idx], dtype=np.float32)
+            ok &= np.linalg.norm(seen - colours, axis=1) <= colour_max
         hit[idx[ok]] = True
     starts = np.cumsum([0] + [len(o.voxels) for o in objects])
     return {
@@ -92,9 +103,12 @@ def keep_measured_in_place(
     The scan's depth noise maps a large surface as a slab several centimetres thick; a
     nearer, cleaner view sees through its front layer (a fridge door lost 9.5k of 38k voxels
     and was reported moved). Of the old voxels a view either sees through or measures in
-    place (within ``change.in_place_tolerance_m``), an object that really moved has few in
-    place; one with at least ``change.moved_max_in_place`` of them stays as it was, and so
-    does furniture (larger than ``change.reid_unseen_max_extent_m``) not re-identified.
+    place (within ``change.in_place_tolerance_m``, in its colour within
+    ``change.in_place_colour_max``: a remote moved 7 cm left the table's surface 1 cm below
+    its old voxels, 0.72 of them in place by depth, 0.12 by depth and colour), an object that
+    really moved has few in place; one with at least ``change.moved_max_in_place`` of them
+    stays as it was, and so does furniture (larger than ``change.reid_unseen_max_extent_m``)
+    not re-identified.
     """
     c = cfg.change
     out = []
@@ -114,7 +128,9 @@ def keep_measured_in_place(
         )
         ratio = 0.0
         if removed > 0 and not furniture:
-            share = observed_in_place_shares([a], views, c.in_place_tolerance_m)[a.id]
+            share = observed_in_place_shares(
+                [a], views, c.in_place_tolerance_m, c.in_place_colour_max or None
+            )[a.id]
             in_place = share * len(a.voxels)
             ratio = in_place / max(in_place + removed, 1.0)
         if not furniture and (removed == 0 or ratio < c.moved_max_in_place):
@@ -190,22 +206,141 @@ def pair_lone_kinds(
     return {n: o for o, n in edges if per_old[o] == 1 and per_new[n] == 1}
 
 
+def partly_gone(
+    old: ObjectMap, new_map: ObjectMap, removal: RemovalOutcome, cfg: ChangeConfig
+) -> list[MapObject]:
+    """Small whole objects the views saw through in part and did not re-detect (ours).
+
+    An object moved away leaves its old voxels seen through only where the views reach
+    behind it; the rest is hidden (a banana 44 % seen through, the rest behind its bowl's
+    rim, a toy duck 46 %): it survives removal, its new copy is reported ``appeared`` and
+    nothing ``moved``. Such an object (at least ``moved_removed_fraction`` of its voxels
+    removed, no detection associated with it now, not a part, up to
+    ``reid_unseen_max_extent_m``) may be re-identified like a lost one.
+    """
+    out = []
+    for o in old:
+        now = new_map.objects.get(o.id)
+        if (
+            now is None
+            or o.is_part
+            or not len(o.voxels)
+            or o.id in removal.deleted
+            or now.n_detections != o.n_detections
+            or _extent(o) > cfg.reid_unseen_max_extent_m
+        ):
+            continue
+        if removal.voxels_removed.get(o.id, 0) >= cfg.moved_removed_fraction * len(o.voxels):
+            out.append(o)
+    return out
+
+
+def found_elsewhere(
+    unseen: Sequence[MapObject],
+    found: Sequence[MapObject],
+    new_map: ObjectMap,
+    removal: RemovalOutcome,
+    cfg: ChangeConfig,
+) -> dict[str, str]:
+    """New id -> old id for an object first mapped now where no stored view looked, with the
+    label of exactly one map object, which the views do not observe, and its look (ours).
+
+    A move to a place the scan never saw makes the new copy only *found* (no stored view saw
+    that place empty) while the old copy is out of every new view: a plate moved 3.3 m
+    (cosine 0.94) and a banana moved 3.4 m (0.91) were reported as nothing at all. With the
+    same label (not merely a similar one: a never-mapped orange is not the tangerine), a
+    unique one in the map (``unseen`` holds only such objects), a visual cosine of at least
+    ``reid_unseen_visual_min`` and one candidate on either side, that object moved. Found
+    objects inside the box of a part that lost voxels now (an opened drawer's contents, a
+    pepper like the one on the shelf) are new, not moved there.
+    """
+    opened = [
+        new_map[oid].voxels.bounds()
+        for oid in removal.touched
+        if oid in new_map and new_map[oid].is_part and len(new_map[oid].voxels)
+    ]
+
+    def in_opened(n: MapObject) -> bool:
+        c = n.centroid()
+        return any(bool(np.all((c >= lo - 0.05) & (c <= hi + 0.05))) for lo, hi in opened)
+
+    edges = [
+        (o.id, n.id)
+        for o in unseen
+        for n in found
+        if len(n.voxels)
+        and n.label == o.label
+        and n.is_part == o.is_part
+        and not in_opened(n)
+        and (v := feature_cosine(o.visual_feature, n.visual_feature)) is not None
+        and v >= cfg.reid_unseen_visual_min
+    ]
+    per_old = Counter(o for o, _ in edges)
+    per_new = Counter(n for _, n in edges)
+    return {n: o for o, n in edges if per_old[o] == 1 and per_new[n] == 1}
+
+
+def fold_fragments(
+    new_map: ObjectMap, created: Sequence[str], targets: set[str], cfg: Config
+) -> list[str]:
+    """Fold small new objects lying mostly on a re-identified object into it (ours); returns
+    the folded ids.
+
+    :func:`absorb_duplicate` runs before re-identification, against stored objects only: a
+    moved banana's tip detected apart as "plantain" (11 voxels, all on the banana's new
+    voxels) was reported ``appeared`` beside the banana's ``moved``. A new small object with
+    ``in_place_fold_share`` of its voxels within ``duplicate_radius_vox`` of a re-identified
+    object's is that object, whatever its label (as for a small stored object in place).
+    The object must be small, whole (not a part) and larger than the piece.
+    """
+    c = cfg.change
+    folded = []
+    for cid in created:
+        if cid not in new_map or cid in targets:
+            continue
+        new = new_map[cid]
+        if new.is_part or not len(new.voxels) or _extent(new) > c.reid_unseen_max_extent_m:
+            continue
+        best, best_share = None, c.in_place_fold_share
+        for tid in targets:
+            other = new_map.objects.get(tid)
+            # only onto a small whole object larger than the piece: an opened drawer that
+            # was re-identified holds its new contents (a pepper), it is not made of them
+            if (
+                other is None
+                or other.id == cid
+                or other.is_part
+                or len(other.voxels) <= len(new.voxels)
+                or _extent(other) > c.reid_unseen_max_extent_m
+            ):
+                continue
+            share = _share_on(new, other, c.duplicate_radius_vox)
+            if share >= best_share:
+                best, best_share = other, share
+        if best is not None:
+            absorb(best, new_map.remove(cid))
+            folded.append(cid)
+    return folded
+
+
 def join_partly_moved(
     new_map: ObjectMap,
     old: ObjectMap,
     candidates: Sequence[str],
     removal: RemovalOutcome,
     cfg: Config,
-) -> list[str]:
+) -> dict[str, str]:
     """New objects folded into a surviving object of their kind that lost part of its voxels
-    (ours); returns the folded ids.
+    (ours); returns folded id -> the id it joined.
 
     A drawer pulled open leaves its old front seen through, but less than the half that
     deletes the object (its body and sides stay); the front detected 0.3 m out fails
     association and would be reported ``appeared`` beside a drawer ``moved`` by its loss.
     It is that drawer: a candidate within ``change.partial_move_reach_m`` of the box of a
-    stored object that lost at least ``change.moved_removed_fraction`` of its voxels, with
-    the same kind (label and visual features), joins it.
+    stored object that lost at least ``change.moved_removed_fraction`` of its voxels
+    (``change.part_moved_removed_fraction`` for a part: a living-room drawer pulled out lost
+    15 % of its 7.5k voxels, the rest hidden behind its pulled front), with the same kind
+    (label and visual features), joins it. The joined piece is the move's evidence.
     """
     c = cfg.change
     partly = [
@@ -213,9 +348,11 @@ def join_partly_moved(
         for o in old
         if o.id in new_map
         and o.id not in removal.deleted
-        and removal.voxels_removed.get(o.id, 0) >= c.moved_removed_fraction * max(len(o.voxels), 1)
+        and removal.voxels_removed.get(o.id, 0)
+        >= (c.part_moved_removed_fraction if o.is_part else c.moved_removed_fraction)
+        * max(len(o.voxels), 1)
     ]
-    folded = []
+    folded: dict[str, str] = {}
     for cid in candidates:
         new = new_map[cid]
         if not len(new.voxels):
@@ -233,7 +370,7 @@ def join_partly_moved(
                 best, best_score = o, score
         if best is not None:
             absorb(best, new_map.remove(cid))
-            folded.append(cid)
+            folded[cid] = best.id
     return folded
 
 
@@ -461,9 +598,10 @@ def carry_parts(
     The handle's old voxels are seen through when the drawer opens (reported removed), or
     hidden behind the drawer's front pulled towards the camera (no change at all); it is too
     small to be re-detected reliably. It keeps its id and follows the owner's opening
-    translation (:func:`opening_shift`). A part that stayed in the map unchanged is carried
-    only when its owner is itself a part (a drawer or a door carries its handle; a large
-    object "moved" by a pose error does not drag its doors along).
+    translation (:func:`opening_shift`). A part that stayed in the map unchanged, or only lost
+    some voxels (a handle 25 % seen through, too few to delete it), is carried only when its
+    owner is itself a part (a drawer or a door carries its handle; a large object "moved" by a
+    pose error does not drag its doors along).
     """
     moved = {c.object: c for c in changes if c.kind == MOVED}
     reported = {c.object for c in changes}
@@ -527,7 +665,8 @@ def carry_parts(
             or now is None
             or not part.is_part
             or not getattr(old.objects.get(owner.object), "is_part", False)
-            or not np.array_equal(now.voxels.keys, part.voxels.keys)
+            # unchanged, or it only lost voxels (seen through where the drawer left)
+            or not bool(part.voxels.contains_keys(now.voxels.keys).all())
         ):
             continue
         objects.remove(pid)
