@@ -81,4 +81,22 @@ def test_a_handle_on_its_drawer_matches_the_handle_when_exact_overlap_counts() -
     omap.add(MapObject("o2", "handle", handle))
     truth = {"handle": handle, "drawer": front}
     assert match_objects(omap, truth, prefer_exact=True) == {"o2": "handle"}
+    assert match_objects(omap, truth, prefer_exact=True, neighbour_weight=0.25) == {"o2": "handle"}
     assert match_objects(omap, truth) == {"o2": "drawer"}  # a tie, the later instance wins
+
+
+def test_a_pen_in_an_opened_drawer_matches_the_pen() -> None:
+    size = 0.01
+    xy = np.stack(np.meshgrid(np.arange(-10, 10), np.arange(-10, 10), indexing="ij"), -1)
+    bottom = np.c_[xy.reshape(-1, 2), np.zeros(400)]
+    drawer = VoxelSet.from_points((bottom + 0.5) * size, size=size)
+    pen_truth = VoxelSet.from_points((np.c_[np.arange(6), np.zeros(6), np.ones(6)] + 0.5) * size)
+    # the pen as mapped: its top in the pen's voxels, its underside in the drawer's bottom
+    under = np.c_[np.arange(-3, 2), np.zeros(5), np.zeros(5)]
+    pts = np.r_[np.c_[np.arange(6), np.zeros(6), np.ones(6)], under]
+    omap = ObjectMap()
+    omap.add(MapObject("o7", "pen", VoxelSet.from_points((pts + 0.5) * size, size=size)))
+    truth = {"drawer": drawer, "pen": pen_truth}
+    # within one voxel: 1.0 drawer, 0.82 pen; in it: 0.45 drawer, 0.55 pen
+    assert match_objects(omap, truth, prefer_exact=True) == {"o7": "drawer"}
+    assert match_objects(omap, truth, prefer_exact=True, neighbour_weight=0.25) == {"o7": "pen"}

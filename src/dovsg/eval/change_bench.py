@@ -26,6 +26,9 @@ from dovsg.eval.local_sga import SgaTrial, local_sga, sga_summary
 from dovsg.graph.scene_graph import SceneGraph
 
 PAPER = {"minor": 0.9537, "appearance": 0.9322, "positional": 0.9423}
+NEIGHBOUR_WEIGHT = 0.25
+"""Weight of the one-voxel share in the matching rank (see ``match_objects``); the result also
+carries ``scda_sum_rank``, the same trials matched with weight 1 (the rule before)."""
 
 
 def _truth_of_reader(reader: Any, indices: Sequence[int], size: float) -> dict[str, Any]:
@@ -74,6 +77,7 @@ def run_change_bench(
     size = cfg.voxel.size_m
     per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     first_fit_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
+    sum_rank_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sga_level: dict[str, list[SgaTrial]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
@@ -95,7 +99,10 @@ def run_change_bench(
             reloc = relocaliser_for(snap, cfg)
             stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
             scan_truth = _truth_of_reader(reader, idx, size)
-            old_match = match_objects(snap.objects, scan_truth, prefer_exact=True)
+            old_match = match_objects(
+                snap.objects, scan_truth, prefer_exact=True, neighbour_weight=NEIGHBOUR_WEIGHT
+            )
+            old_match_sum = match_objects(snap.objects, scan_truth, prefer_exact=True)
             gt_before = SceneGraph.read(run / "gt" / "scene_graph.json")
             for level in levels:
                 for trial in _trial_dirs(run, level, trials, seed, cfg):
@@ -109,7 +116,7 @@ def run_change_bench(
                     try:
                         plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
                     except UpdateRefused as exc:
-                        score = first_fit = score_update([], truth, old_match, {})
+                        score = first_fit = sum_rank = score_update([], truth, old_match, {})
                         rec["refused"] = exc.report["relocalisation"]["observations"]
                         # the graph was not updated: counted as wrong
                         sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
@@ -121,9 +128,21 @@ def run_change_bench(
                                 new_truth[name] = (
                                     vs if name not in new_truth else new_truth[name].union(vs)
                                 )
-                        new_match = match_objects(plan.update.objects, new_truth, prefer_exact=True)
+                        new_match = match_objects(
+                            plan.update.objects,
+                            new_truth,
+                            prefer_exact=True,
+                            neighbour_weight=NEIGHBOUR_WEIGHT,
+                        )
                         score = score_update(
                             plan.report["changes"], truth, old_match, new_match, one_to_one=True
+                        )
+                        sum_rank = score_update(
+                            plan.report["changes"],
+                            truth,
+                            old_match_sum,
+                            match_objects(plan.update.objects, new_truth, prefer_exact=True),
+                            one_to_one=True,
                         )
                         first_fit = score_update(
                             plan.report["changes"], truth, old_match, new_match, one_to_one=False
@@ -152,6 +171,7 @@ def run_change_bench(
                     rec["wall_s"] = round(time.perf_counter() - t0, 2)
                     per_level[level].append(score)
                     first_fit_level[level].append(first_fit)
+                    sum_rank_level[level].append(sum_rank)
                     sga_level[level].append(sga)
                     records.append(rec)
                     progress(
@@ -166,6 +186,11 @@ def run_change_bench(
         "false_changes_per_update": scda(all_scores)["false_changes_per_update"],
         # the earlier scoring (each report its first candidate), for comparison
         "scda_first_fit": {lv: scda(first_fit_level[lv])["scda"] for lv in levels},
+        # the matching rank before (one-voxel share weighted 1), for comparison
+        "scda_sum_rank": {lv: scda(sum_rank_level[lv])["scda"] for lv in levels},
+        "false_changes_per_update_sum_rank": scda([s for v in sum_rank_level.values() for s in v])[
+            "false_changes_per_update"
+        ],
         "trials": {lv: len(per_level[lv]) for lv in levels},
         "per_level": summary,
         "local_sga": {lv: sga_summary(sga_level[lv])["sga"] for lv in levels},
@@ -223,6 +248,7 @@ def markdown(results: dict[str, Any]) -> str:
                 s["detected"],
                 s["scda"],
                 results.get("scda_first_fit", {}).get(lv),
+                results.get("scda_sum_rank", {}).get(lv),
                 results["paper_scda"].get(lv),
                 s["false_changes_per_update"],
                 results.get("local_sga", {}).get(lv),
@@ -238,6 +264,7 @@ def markdown(results: dict[str, Any]) -> str:
                 "detected",
                 "SCDA",
                 "SCDA (first fit)",
+                "SCDA (sum rank)",
                 "paper SCDA",
                 "false changes / update",
                 "local SGA",

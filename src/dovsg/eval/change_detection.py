@@ -58,13 +58,17 @@ def match_objects(
     truth: dict[str, VoxelSet],
     min_overlap: float = 0.3,
     prefer_exact: bool = False,
+    neighbour_weight: float = 1.0,
 ) -> dict[str, str]:
     """Map object id -> instance name with the largest share of the object's voxels within one
     voxel of the instance's voxels (at least ``min_overlap``).
 
-    ``prefer_exact`` ranks the eligible instances by that share plus the share of the object's
-    voxels *in* the instance's: a handle on a drawer's front lies within one voxel of the
-    drawer (0.93) as much as of itself (0.91), but in itself (0.76) twice as much (0.42)."""
+    ``prefer_exact`` ranks the eligible instances by the share of the object's voxels *in* the
+    instance's plus ``neighbour_weight`` x the share within one voxel: a handle on a drawer's
+    front lies within one voxel of the drawer (0.93) as much as of itself (0.91), but in
+    itself (0.76) twice as much (0.42). With the weight 1 a pen lying in an opened drawer
+    went to the drawer (within a voxel 1.0 vs 0.89, in it 0.47 vs 0.55): a weight below 1
+    lets the direct overlap decide and the one-voxel share only break near-ties."""
     boxes = {n: v.bounds() for n, v in truth.items() if len(v)}
     out: dict[str, str] = {}
     for obj in objects:
@@ -80,7 +84,8 @@ def match_objects(
                 continue
             rank = share
             if prefer_exact:
-                rank += float(np.isin(obj.voxels.keys, truth[name].keys).mean())
+                exact = float(np.isin(obj.voxels.keys, truth[name].keys).mean())
+                rank = exact + neighbour_weight * share
             if rank >= best_rank:
                 best, best_rank = name, rank
         if best is not None:
