@@ -136,3 +136,63 @@ def test_bench_scoring_treats_a_changed_instance_with_no_new_voxels_as_unobserve
     # seen at its new place but not in the map: a failure
     seen = score_sga(pred, objects, scan, {"cup": box(0.3, 0.8)}, BEFORE, AFTER, ["cup"])
     assert seen.score == 0 and seen.errors == [{"instance": "cup", "error": "not mapped"}]
+
+
+def test_map_object_of_a_changed_instance_the_stop_never_saw_is_matched_by_its_scan_voxels() -> (
+    None
+):
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from dovsg.eval.change_detection import match_objects
+    from dovsg.eval.local_sga import score_trial, sga_truth
+    from dovsg.geometry.voxels import VoxelSet
+
+    BL = Relation.BELONG
+
+    def box(x: float, y: float, z: float, n: int = 5) -> VoxelSet:
+        g = np.stack(np.meshgrid(*[np.arange(0, n * 0.02, 0.02)] * 3), -1).reshape(-1, 3)
+        return VoxelSet.from_points(g + np.array([x, y, z]), size=0.02)
+
+    # the drawer was pulled out of the cabinet with its handle; the stop saw the drawer at its
+    # new place but not the handle (its new place faces away): the map keeps the handle where
+    # the drawer was closed, still belonging to the (moved) drawer
+    scan = {"cab": box(0.0, 0.0, 0.0, 10), "drawer": box(0.0, -0.1, 0.0), "handle": box(0, -0.2, 0)}
+    new = {"drawer": box(0.0, -0.5, 0.0)}
+    before = _graph({"cab": ("floor", ON), "drawer": ("cab", BL), "handle": ("drawer", BL)})
+    after = before  # the same edges after the change
+    changed = ["drawer", "handle"]
+    objects = [
+        SimpleNamespace(id="o1", voxels=scan["cab"]),
+        SimpleNamespace(id="o2", voxels=new["drawer"]),
+        SimpleNamespace(id="o3", voxels=scan["handle"]),
+    ]
+    pred = _graph({"o1": ("floor", ON), "o2": ("o1", BL), "o3": ("o2", BL)})
+    truth, observed = sga_truth(scan, new, changed, after.object_ids())
+    assert observed == {"cab", "drawer"} and truth["handle"] is scan["handle"]
+    trial = score_trial(pred, objects, scan, new, before, after, changed)
+    assert (trial.score, trial.errors) == (1, [])
+    # matched against the changed instances' new voxels alone, the kept handle matches nothing
+    # and its right edge counts as a wrong edge on the drawer (the scoring before score_trial)
+    alone = {n: v for n, v in truth.items() if n != "handle"}
+    bare = local_sga(pred, match_objects(objects, alone), before, after, changed, observed)
+    assert bare.score == 0 and bare.errors[0]["why"] == "child of a focus object"
+    # the kept handle hanging on the wrong object is judged, and fails
+    wrong = _graph({"o1": ("floor", ON), "o2": ("o1", BL), "o3": ("o1", BL)})
+    bad = score_trial(wrong, objects, scan, new, before, after, changed)
+    assert bad.score == 0 and bad.errors[0]["object"] == "o3"
+    # a map that dropped the handle is not judged on it (the stop never saw it)
+    gone = score_trial(
+        _graph({"o1": ("floor", ON), "o2": ("o1", BL)}),
+        objects[:2],
+        scan,
+        new,
+        before,
+        after,
+        changed,
+    )
+    assert (gone.score, gone.unobserved) == (1, ["handle"])
+    # an instance that left the scene keeps no voxels: nothing is matched to it
+    left = _graph({"cab": ("floor", ON), "drawer": ("cab", BL)})
+    assert "handle" not in sga_truth(scan, new, changed, left.object_ids())[0]

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dovsg.config import Config
+from dovsg.geometry.voxels import unpack
 from dovsg.graph import build_graph
 from dovsg.graph.layouts import box_voxels, kitchen
 from dovsg.graph.relations import RULE_FLOOR, RULE_SUPPORT, RULE_UNSUPPORTED
@@ -238,3 +239,54 @@ def test_a_few_stray_voxels_below_an_object_do_not_put_it_on_the_floor() -> None
         [MapObject("shelf", "shelf", shelf), MapObject("f", "banana", fruit.union(foot))]
     )
     assert g2.parent("f") == FLOOR_ID and g2.nodes["f"].base_z == pytest.approx(0.0)
+
+
+def test_cup_on_the_bottom_board_of_a_drawer_pulled_open_is_inside_it() -> None:
+    # a drawer pulled open is mapped as its front and the bottom board seen from above (no side
+    # or back walls); the cup stands on the board and its lowest voxels share the board's row
+    v = 0.01
+    front = box_voxels((0.0, 0.0, 0.08), (0.4, 0.02, 0.29), v)
+    board = box_voxels((0.0, 0.02, 0.08), (0.4, 0.38, 0.10), v)
+    drawer = front.union(board)
+    cup = box_voxels((0.15, 0.2, 0.08), (0.22, 0.27, 0.21), v, surface=True)
+    g = build_graph([MapObject("d", "drawer", drawer), MapObject("cup", "cup", cup)])
+    assert (g.parent("cup"), g.edges["cup"].relation) == ("d", Relation.INSIDE)
+    # the hull of what was seen is a wedge from the front's top edge to the board's back edge:
+    # the cup's upper part lies outside it (what put the cup on the floor)
+    pts = (np.asarray(unpack(cup.keys), dtype=np.float64) + 0.5) * v
+    wedge = volume_hull((np.asarray(unpack(drawer.keys), dtype=np.float64) + 0.5) * v, v)
+    assert wedge.contains(pts).mean() < 0.95
+    # beside the drawer (outside its footprint) the same cup stands on the floor
+    aside = box_voxels((0.5, 0.2, 0.0), (0.57, 0.27, 0.13), v, surface=True)
+    g = build_graph([MapObject("d", "drawer", drawer), MapObject("cup", "cup", aside)])
+    assert g.parent("cup") == FLOOR_ID
+    # a closed container keeps the full hull: the same geometry labelled a cabinet holds nothing
+    g = build_graph([MapObject("d", "cabinet", drawer), MapObject("cup", "cup", cup)])
+    assert g.edges["cup"].relation is not Relation.INSIDE
+
+
+def test_handle_left_at_a_closed_drawer_place_never_belongs_to_what_lies_in_the_drawer() -> None:
+    # the drawer was pulled out; the map keeps its handle (smeared by noise) where the front was
+    # closed, and a game controller in the drawer now lies nearer to it than the drawer does
+    v = 0.01
+    front = box_voxels((0.0, 0.0, 0.08), (0.4, 0.02, 0.29), v)
+    board = box_voxels((0.0, 0.02, 0.08), (0.4, 0.30, 0.10), v)
+    handle = box_voxels((0.12, 0.32, 0.12), (0.30, 0.38, 0.24), v)
+    pad = box_voxels((0.14, 0.20, 0.10), (0.28, 0.30, 0.13), v)
+    objs = [
+        MapObject("d", "drawer", front.union(board)),
+        MapObject("h", "handle", handle, is_part=True),
+        MapObject("pad", "game controller", pad),
+    ]
+    g = build_graph(objs)
+    assert (g.parent("h"), g.edges["h"].relation) == ("d", Relation.BELONG)
+    assert (g.parent("pad"), g.edges["pad"].relation) == ("d", Relation.INSIDE)
+    # the controller is the nearer candidate with the larger share, yet smaller than the handle
+    from dovsg.graph.relations import object_info
+
+    cfg = Config()
+    info = {o.id: object_info(o, cfg.classes, cfg.graph) for o in objs}
+    assert info["pad"].box_cells < info["h"].box_cells < info["d"].box_cells
+    # a larger object that near wins (a handle belongs to the largest share, ties to the closer)
+    big = MapObject("pad", "toy box", box_voxels((0.05, 0.1, 0.10), (0.35, 0.30, 0.26), v))
+    assert build_graph([objs[0], objs[1], big]).parent("h") == "pad"

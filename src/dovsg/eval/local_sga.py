@@ -19,6 +19,14 @@ object still in the scene that the new observation did not see at all is not jud
 mapped (no map object can match an instance without voxels, and the update cannot know where
 an object it never saw went); it is listed in ``unobserved``. Edges hanging on the map objects
 of the judged focus objects are checked as before.
+
+:func:`score_trial` assembles that truth from a trial's voxels (:func:`sga_truth`) and scores a
+trial. A changed instance still in the scene that the stop's views did not see at all keeps its
+scan voxels *for matching only*: the map still holds it where it was last seen (a drawer's
+handle whose new place faces away from the camera) with its kept edge, and without those voxels
+that map object matches nothing, so its edge counted as a wrong edge on its owner, an edge whose
+child the ground truth could not name. It stays out of ``observed``, so a map that no longer
+holds it is not judged on it.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from dovsg.geometry.voxels import VoxelSet
 from dovsg.graph.scene_graph import SceneGraph
 from dovsg.types import FLOOR_ID
 
@@ -114,9 +123,50 @@ def local_sga(
     return SgaTrial(0 if errors else 1, sorted(focus), errors, unobserved)
 
 
+def sga_truth(
+    scan_truth: Mapping[str, VoxelSet],
+    new_truth: Mapping[str, VoxelSet],
+    changed: Iterable[str],
+    present: Iterable[str] = (),
+) -> tuple[dict[str, VoxelSet], set[str]]:
+    """(voxels to match map objects against, instances the new observation saw).
+
+    Unchanged instances keep their scan voxels, changed ones have what the stop's views saw
+    (``new_truth``). A changed instance in ``present`` (still in the scene) with no new voxels
+    keeps its scan voxels for matching but is not observed (see the module docstring)."""
+    moved = {str(c) for c in changed}
+    truth = {n: v for n, v in scan_truth.items() if n not in moved}
+    for name, vs in new_truth.items():
+        truth[name] = vs if name not in truth else truth[name].union(vs)
+    observed = {n for n, v in truth.items() if len(v)}
+    for name in (moved & set(present)) - observed:
+        if name in scan_truth and len(scan_truth[name]):
+            truth[name] = scan_truth[name]
+    return truth, observed
+
+
+def score_trial(
+    graph: SceneGraph,
+    objects: Iterable[Any],
+    scan_truth: Mapping[str, VoxelSet],
+    new_truth: Mapping[str, VoxelSet],
+    before: SceneGraph,
+    after: SceneGraph,
+    changed: Iterable[str],
+) -> SgaTrial:
+    """Local SGA of one updated graph from the trial's voxel truth (``objects``: the updated
+    map objects, with ``id`` and ``voxels``)."""
+    from dovsg.eval.change_detection import match_objects
+
+    changed = [str(c) for c in changed]
+    truth, observed = sga_truth(scan_truth, new_truth, changed, after.object_ids())
+    match = match_objects(objects, truth)  # type: ignore[arg-type]
+    return local_sga(graph, match, before, after, changed, observed=observed)
+
+
 def sga_summary(trials: Iterable[SgaTrial]) -> dict[str, Any]:
     t = list(trials)
     return {"sga": sum(x.score for x in t) / len(t) if t else None, "trials": len(t)}
 
 
-__all__ = ["SgaTrial", "focus_objects", "local_sga", "sga_summary"]
+__all__ = ["SgaTrial", "focus_objects", "local_sga", "score_trial", "sga_summary", "sga_truth"]

@@ -4,7 +4,9 @@ For an object X the parent edge is chosen in this order:
 
 1. **belong** (X is a part): the non-leaf object with the largest share of X's voxels within
    ``belong_radius_m``; ties go to the closer object (a handle's drawer front is closer than
-   the cabinet around it).
+   the cabinet around it). A leaf part's owner has the larger bounding box (a part is a piece
+   of its owner): a handle the map keeps where a drawer was closed is never owned by the cup
+   that now stands in the pulled-out drawer beside it.
 2. **inside**: the innermost (smallest hull) container holding >= ``inside_ratio`` of X's voxels
    in its 3-D hull (swept ``inside_rim_allowance_m`` upwards: fruit heaped in a bowl
    protrudes a little), with X's bottom more than ``support_contact_tol_m`` below the container's
@@ -13,7 +15,10 @@ For an object X the parent edge is chosen in this order:
    drawers) holds X only where it also covers X from above (its top over >= ``closed_cover``
    of X's footprint): on noisy maps a thin object on a cabinet's top sinks a few cm into the
    top's smeared voxels and falls in the hull, but nothing of the cabinet lies above it.
-   Containers are the config's container classes plus every object owning a part.
+   Containers are the config's container classes plus every object owning a part. An open
+   container's hull is that of its footprint from its bottom to its rim
+   (:func:`~dovsg.graph.shapes.prism_hull`): a drawer pulled open is mapped as its front and
+   bottom board, whose own hull is a wedge that leaves the upper half of a cup on it outside.
 3. **on** a supporter: an object below X whose surface under X is at most
    ``max_support_gap_m`` below X's bottom and whose surface layer's footprint covers
    > ``footprint_cover`` of X's footprint; smallest gap first. This runs before the floor rule,
@@ -223,6 +228,10 @@ class RelationRules:
             c = self.infos[cid]
             if c.is_leaf_part:
                 continue
+            # a part is a piece of its owner, so the owner is the larger: a handle left where a
+            # drawer was closed never belongs to the cup now standing in the pulled-out drawer
+            if info.is_leaf_part and not c.box_cells > info.box_cells:
+                continue
             # a part's owner starts no higher than it, or (a counter mapped as its top slab over
             # a front of drawers) has the larger box and reaches down to the part's top (what
             # lies in a drawer or on the counter never owns it); owners are then placed by their
@@ -301,7 +310,13 @@ class RelationRules:
             in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi) + lift), axis=1)
             if in_box.mean() < self.cfg.inside_ratio:
                 continue
-            hull = self.shape(cid).container_hull(self.cfg.inside_rim_allowance_m)
+            # an open container is judged on its footprint between its bottom and its rim: the
+            # walls of a drawer pulled open are barely seen, the hull of what is is a wedge
+            hull = (
+                self.shape(cid).open_hull(self.cfg.inside_rim_allowance_m)
+                if self._is_open(c)
+                else self.shape(cid).container_hull(self.cfg.inside_rim_allowance_m)
+            )
             if hull.contains(pts[in_box]).sum() < self.cfg.inside_ratio * len(pts) - _EPS:
                 continue
             key = (hull.volume, c.rank)

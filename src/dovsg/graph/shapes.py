@@ -155,6 +155,29 @@ def volume_hull(centres: NDArray[np.float64], voxel: float, lift: float = 0.0) -
     return Hull(hull.equations[:, :3].copy(), hull.equations[:, 3].copy(), float(hull.volume))
 
 
+_SQUARE = np.array([[x, y] for x in (-1, 1) for y in (-1, 1)], dtype=np.float64)
+
+
+def prism_hull(centres: NDArray[np.float64], voxel: float, lift: float = 0.0) -> Hull:
+    """The XY convex hull of the voxel cubes, swept from their bottom face to their top face
+    (+ ``lift``): the interior of an open container whose walls the cameras saw only in part.
+
+    A drawer pulled open is mapped as its front and the bottom board seen from above; the hull
+    of those alone is a wedge from the front's top edge down to the board's back edge, which
+    leaves the upper half of a cup standing on the board outside it.
+    """
+    corners = (centres[:, None, :2] + _SQUARE[None, :, :] * (voxel / 2)).reshape(-1, 2)
+    corners = corners[ConvexHull(corners).vertices]  # padded squares always span an area
+    lo = float(centres[:, 2].min() - voxel / 2)
+    hi = float(centres[:, 2].max() + voxel / 2 + lift)
+    n = corners.shape[0]
+    pts = np.concatenate(
+        [np.column_stack([corners, np.full(n, lo)]), np.column_stack([corners, np.full(n, hi)])]
+    )
+    hull = ConvexHull(pts)
+    return Hull(hull.equations[:, :3].copy(), hull.equations[:, 3].copy(), float(hull.volume))
+
+
 @dataclass(eq=False)
 class ObjectShape:
     """What the rules need of one object; computed once per object and version."""
@@ -220,6 +243,15 @@ class ObjectShape:
         h = self._cache.get(key)
         if not isinstance(h, Hull):
             h = volume_hull(self.centres, self.voxel, lift)
+            self._cache[key] = h
+        return h
+
+    def open_hull(self, lift: float) -> Hull:
+        """:func:`prism_hull` of the voxels (cached per value)."""
+        key = f"prism+{lift!r}"
+        h = self._cache.get(key)
+        if not isinstance(h, Hull):
+            h = prism_hull(self.centres, self.voxel, lift)
             self._cache[key] = h
         return h
 
