@@ -128,3 +128,31 @@ def test_coherent_motion_flags_one_rigid_motion_of_many_objects() -> None:
     )
     # fewer objects than pose_check_min_moved: one object and its side effects
     assert coherent_motion(moves[: cfg.pose_check_min_moved - 1], cfg) is None
+
+
+def test_a_stop_relocalised_at_a_wrong_place_is_posed_from_its_odometry(
+    monkeypatch: pytest.MonkeyPatch,
+    initial,  # noqa: F811
+    clouds: Clouds,
+) -> None:
+    from dovsg.change.update import UpdateRefused
+
+    objects, graph, frames = initial
+    cfg, _, obs = _stop(monkeypatch)
+    reloc = WrongPoses(VIEW_POSES, clouds, 90.0)  # the room's mirror image
+    with pytest.raises(UpdateRefused):  # without odometry the update is refused
+        plan_update(objects, graph, 1, [obs], reloc, cfg, frames)
+    # odometry 1 deg and 4 cm off (the bench's: 0.8-3.9 deg, 4.5-13 cm)
+    off = _yaw_about(np.eye(4), 1.0, VIEW_POSES[0][:3, 3])
+    off[:3, 3] += [0.03, -0.025, 0.0]
+    base = off @ VIEW_POSES[0]
+    views = [
+        replace(v, base_pose_guess=base, camera_to_base=np.linalg.inv(VIEW_POSES[0]) @ p)
+        for v, p in zip(obs.views, VIEW_POSES, strict=True)
+    ]
+    plan = plan_update(objects, graph, 1, [replace(obs, views=views)], reloc, cfg, frames)
+    assert plan.report["changes"] == []
+    ref = plan.report["relocalisation"]["observations"][0]["pose_refinement"]
+    assert ref["from_odometry"] and ref["fitness_after"] >= cfg.change.pose_check_min_fitness
+    for v, truth in zip(plan.posed, VIEW_POSES, strict=True):
+        assert rotation_angle_deg(v.pose, truth) < 0.5

@@ -60,9 +60,16 @@ def read_observations(
 
 
 def relocalise_observations(
-    observations: Sequence[Observation], relocaliser: Any
+    observations: Sequence[Observation],
+    relocaliser: Any,
+    fallback: Callable[[Sequence[RGBDFrame]], tuple[list[RGBDFrame], dict[str, Any]] | None]
+    | None = None,
 ) -> tuple[list[RGBDFrame], list[dict[str, Any]], str | None]:
-    """Posed views of every observation, the relocalisation summaries, and the first failure."""
+    """Posed views of every observation, the relocalisation summaries, and the first failure.
+
+    ``fallback`` (views -> posed views and a summary, or None) poses an observation whose
+    relocalisation failed; its summary goes under ``fallback`` and the observation counts as
+    relocalised (``ok``)."""
     posed: list[RGBDFrame] = []
     summaries = []
     failure = None
@@ -70,6 +77,12 @@ def relocalise_observations(
         res = relocaliser.relocalise(obs.views)
         summary = {"observation": obs.folder.name, **res.to_dict()}
         summaries.append(summary)
+        got = fallback(obs.views) if not res.ok and fallback is not None else None
+        if got is not None:
+            posed += got[0]
+            summary["fallback"] = got[1]
+            summary["ok"] = True
+            continue
         if not res.ok:
             failure = failure or (
                 f"{obs.folder}: relocalisation failed ({res.failure.reason.value}: "

@@ -187,6 +187,41 @@ def refine_stops(
     return out, summaries
 
 
+def fit_of(summary: dict[str, Any]) -> float | None:
+    """The fitness a stop ends with: after the correction when adopted, before otherwise."""
+    return summary.get("fitness_after") if summary.get("adopted") else summary.get("fitness_before")
+
+
+def from_odometry(
+    views: Sequence[RGBDFrame], database: Any, cfg: ChangeConfig
+) -> tuple[list[RGBDFrame], dict[str, Any]] | None:
+    """The stop posed from its odometry guess (``base_pose_guess`` x ``camera_to_base``) and
+    refined (ours); None without a guess or when the result fits the map for less than
+    ``pose_check_min_fitness``.
+
+    Relocalisation put 3 of 156 bench stops at the room's mirror image (25-93 deg off, fitness
+    0.26-0.51 against the map) and failed one outright, while their odometry was 4.5-13 cm and
+    0.8-3.9 deg off: refined from there, a stop that then fits the map as well as a correctly
+    relocalised one (the same ``pose_check_min_fitness``, far stricter than relocalisation's
+    ICP fitness) is posed by it instead of refusing the update."""
+    from dovsg.slam.reloc.views import base_prior, camera_to_base
+
+    base = base_prior(views, None)
+    if base is None:
+        return None
+    guessed = [v.with_pose(base @ camera_to_base(v)) for v in views]
+    ref = refine_stop(guessed, database, cfg)
+    if ref is None:
+        return None
+    summary = {**ref.to_dict(), "from_odometry": True}
+    fit = fit_of(summary)
+    if fit is None or fit < cfg.pose_check_min_fitness:
+        return None
+    if ref.adopted:
+        guessed = [replace(v, pose=ref.correction @ np.asarray(v.pose)) for v in guessed]
+    return guessed, summary
+
+
 def coherent_motion(
     moves: Sequence[tuple[str, Sequence[float], Sequence[float]]], cfg: ChangeConfig
 ) -> dict[str, Any] | None:
@@ -226,4 +261,12 @@ def coherent_motion(
     }
 
 
-__all__ = ["StopRefinement", "coherent_motion", "refine_stop", "refine_stops", "stop_points"]
+__all__ = [
+    "StopRefinement",
+    "coherent_motion",
+    "fit_of",
+    "from_odometry",
+    "refine_stop",
+    "refine_stops",
+    "stop_points",
+]

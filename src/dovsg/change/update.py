@@ -44,7 +44,7 @@ from dovsg.change.observations import (
     relocaliser_for,
     stop_reloc_config,
 )
-from dovsg.change.pose_check import coherent_motion, poorly_fitted, refine_stops
+from dovsg.change.pose_check import coherent_motion, from_odometry, poorly_fitted, refine_stops
 from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
@@ -324,14 +324,25 @@ def plan_update(
     """
     held = held or {}
     t0 = time.perf_counter()
-    posed, summaries, failure = relocalise_observations(observations, relocaliser)
+    db = getattr(relocaliser, "database", None)
+    refine = cfg.change.pose_refine and db is not None
+    # a stop relocalisation cannot place, or places where it fits the map poorly, may still
+    # be posed from its odometry guess when that fits the map well (ours, see from_odometry)
+    fallback = (lambda views: from_odometry(views, db, cfg.change)) if refine else None
+    posed, summaries, failure = relocalise_observations(observations, relocaliser, fallback)
     t_reloc = time.perf_counter()
     if failure is not None:
         report = change_report(version_from, None, [], reloc_summary(summaries), SceneGraph())
         raise UpdateRefused(f"update refused, memory unchanged: {failure}", report)
-    db = getattr(relocaliser, "database", None)
-    if cfg.change.pose_refine and db is not None:
-        posed, refined = refine_stops(posed, [len(o.views) for o in observations], db, cfg.change)
+    if refine:
+        counts = [len(o.views) for o in observations]
+        posed, refined = refine_stops(posed, counts, db, cfg.change)
+        for k in poorly_fitted(refined, cfg.change):
+            got = from_odometry(observations[k].views, db, cfg.change)
+            if got is not None:
+                start = sum(counts[:k])
+                posed[start : start + counts[k]] = got[0]
+                refined[k] = got[1]
         for summary, ref in zip(summaries, refined, strict=True):
             summary["pose_refinement"] = ref
         poor = poorly_fitted(refined, cfg.change)
