@@ -173,6 +173,11 @@ def test_map_object_of_a_changed_instance_the_stop_never_saw_is_matched_by_its_s
     assert observed == {"cab", "drawer"} and truth["handle"] is scan["handle"]
     trial = score_trial(pred, objects, scan, new, before, after, changed)
     assert (trial.score, trial.errors) == (1, [])
+    # the change bench's matching (direct overlap first) gives the same identities here
+    exact = score_trial(
+        pred, objects, scan, new, before, after, changed, prefer_exact=True, neighbour_weight=0.25
+    )
+    assert (exact.score, exact.errors) == (1, [])
     # matched against the changed instances' new voxels alone, the kept handle matches nothing
     # and its right edge counts as a wrong edge on the drawer (the scoring before score_trial)
     alone = {n: v for n, v in truth.items() if n != "handle"}

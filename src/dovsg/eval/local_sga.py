@@ -153,14 +153,23 @@ def score_trial(
     before: SceneGraph,
     after: SceneGraph,
     changed: Iterable[str],
+    prefer_exact: bool = False,
+    neighbour_weight: float = 1.0,
 ) -> SgaTrial:
     """Local SGA of one updated graph from the trial's voxel truth (``objects``: the updated
-    map objects, with ``id`` and ``voxels``)."""
+    map objects, with ``id`` and ``voxels``). ``prefer_exact`` and ``neighbour_weight`` go to
+    :func:`~dovsg.eval.change_detection.match_objects`: a bench that matches map objects to
+    instances one way for its change scores should match them the same way here."""
     from dovsg.eval.change_detection import match_objects
 
     changed = [str(c) for c in changed]
     truth, observed = sga_truth(scan_truth, new_truth, changed, after.object_ids())
-    match = match_objects(objects, truth)  # type: ignore[arg-type]
+    match = match_objects(
+        objects,  # type: ignore[arg-type]
+        truth,
+        prefer_exact=prefer_exact,
+        neighbour_weight=neighbour_weight,
+    )
     return local_sga(graph, match, before, after, changed, observed=observed)
 
 
