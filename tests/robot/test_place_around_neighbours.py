@@ -16,7 +16,9 @@ from tests.robot.test_executor import APPLE_TO_BASKET, _memory, _robot
 from tests.word_encoder import WordEncoder
 
 
-def _refusing(floor_z: float, swing_z: float | None = None) -> tuple[DummyRobot, list[float]]:
+def _refusing(
+    floor_z: float, swing_z: float | None = None, hits: str = "basket"
+) -> tuple[DummyRobot, list[float]]:
     """The test room's robot; while it holds something, an arm pose whose TCP is below
     ``floor_z`` (the held object hangs into the basket's rim: more of it is below the gripper
     than its points showed) is refused with a collision at the basket, and so is a direct
@@ -25,7 +27,7 @@ def _refusing(floor_z: float, swing_z: float | None = None) -> tuple[DummyRobot,
     robot = _robot()
     asked: list[float] = []
     pose_move = robot.move_arm_pose  # the dummy's line ends where its pose move does
-    hit = Collision("basket", "basket", (0.0, 0.0, 0.2), "held object")
+    hit = Collision(hits, hits, (0.0, 0.0, 0.2), "held object")
 
     def placing() -> bool:
         at_basket = float(np.hypot(*(robot.base_pose()[:2, 3] - (-0.75, 1.35)))) < 1.0
@@ -110,3 +112,15 @@ def test_a_step_closer_when_some_centre_failed_on_reach_alone() -> None:
         "drop pose: surface drop pose at (0.5, 0.0): arm motion refused: held object hits "
         "tv stand (body:6) at (1.33, 1.42, 0.50)"
     )
+
+
+def test_a_drop_pose_that_hits_a_neighbour_is_not_raised_over_it(tmp_path: Path) -> None:
+    """Raised above a bowl beside the drop centre, the object would land on the bowl."""
+    probe, asked = _refusing(floor_z=10.0)
+    _place(probe, tmp_path / "probe")
+    pre_z = asked[0]
+    step = Config().executor.approach_above_m / 3
+    robot, asked = _refusing(floor_z=pre_z + 0.6 * step, hits="bowl")
+    out = _place(robot, tmp_path / "bowl")
+    assert not out["ok"] and "held object hits bowl" in str(out["reason"])
+    assert round(pre_z + step, 3) not in asked  # never tried higher

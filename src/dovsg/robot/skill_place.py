@@ -97,7 +97,7 @@ class PlaceSkill(ExecutorBase):
         home = self.robot.arm_joints()
         reasons: list[str] = []
         for n, cand in enumerate(cands, 1):
-            res, raised = self._to_drop_pose(cand.pre)
+            res, raised = self._to_drop_pose(cand.pre, target.label)
             if not res.ok:
                 x, y = cand.centre_xy
                 reasons.append(f"{cand.kind} drop pose at ({x:.2f}, {y:.2f}): {res.reason}")
@@ -137,13 +137,13 @@ class PlaceSkill(ExecutorBase):
             return Attempt(ok, "" if ok else "still holding after opening", target.id, detail)
         return Attempt(False, "drop pose: " + "; ".join(reasons), target.id, {})
 
-    def _to_drop_pose(self, pre: Pose) -> tuple[MotionResult, float]:
+    def _to_drop_pose(self, pre: Pose, target_label: str) -> tuple[MotionResult, float]:
         """The arm to the drop pose ``pre``, or as close above it as it gets: when the swing
         there sweeps the held object through a neighbour (the target's own front edge, a
         candle beside the drop centre), from straight above it; when the pose itself
-        collides (the object hangs lower than its points showed), raised in thirds of
-        ``executor.approach_above_m``. Returns the motion's result and how much higher the
-        arm ended than ``pre``; every motion is still checked for collisions."""
+        collides with the target (the object hangs lower than its points showed), raised in
+        thirds of ``executor.approach_above_m``. Returns the motion's result and how much
+        higher the arm ended than ``pre``; every motion is still checked for collisions."""
         step = self.cfg.executor.approach_above_m / 3
         first: MotionResult | None = None
         for k in range(4):
@@ -155,8 +155,10 @@ class PlaceSkill(ExecutorBase):
             if res.ok:
                 return res, k * step
             first = first or res
-            if res.collision is None and "reach" in res.reason:
-                break  # out of reach: higher is farther
+            if res.collision is None or res.collision.label != target_label:
+                # out of reach (higher is farther), or a neighbour in the way: released
+                # higher the object would land on the neighbour, not the target
+                break
         return (first or res), 0.0
 
 
