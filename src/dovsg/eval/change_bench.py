@@ -22,7 +22,7 @@ from dovsg.eval.change_detection import (
     scda,
     score_update,
 )
-from dovsg.eval.local_sga import SgaTrial, local_sga, sga_summary
+from dovsg.eval.local_sga import SgaTrial, score_trial, sga_summary
 from dovsg.graph.scene_graph import SceneGraph
 
 PAPER = {"minor": 0.9537, "appearance": 0.9322, "positional": 0.9423}
@@ -213,16 +213,21 @@ def score_sga(
     after: SceneGraph,
     changed: list[str],
 ) -> SgaTrial:
-    """Local SGA of one updated graph. Map objects are matched against the scene after the
-    change: unchanged instances keep their scan voxels, changed ones have only what the
-    stop's views saw of them (their old voxels are gone). A changed instance the views did
-    not see at all has no voxels to match, so it is listed as unobserved, not failed: the
-    score judges what the new observation showed."""
-    truth = {n: v for n, v in scan_truth.items() if n not in set(changed)}
-    for name, vs in new_truth.items():
-        truth[name] = vs if name not in truth else truth[name].union(vs)
-    return local_sga(
-        graph, match_objects(objects, truth), before, after, changed, observed=truth.keys()
+    """Local SGA of one updated graph (:func:`dovsg.eval.local_sga.score_trial`): unchanged
+    instances keep their scan voxels, changed ones have what the stop's views saw of them (a
+    changed instance still in the scene that the views did not see keeps its scan voxels for
+    matching and is listed as unobserved, not failed). Map objects are matched as for the
+    change scores (direct overlap first, ``NEIGHBOUR_WEIGHT``)."""
+    return score_trial(
+        graph,
+        objects,
+        scan_truth,
+        new_truth,
+        before,
+        after,
+        changed,
+        prefer_exact=True,
+        neighbour_weight=NEIGHBOUR_WEIGHT,
     )
 
 
