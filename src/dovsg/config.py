@@ -165,6 +165,12 @@ class PerceptionConfig:
         "image-share limit for large_classes (bedroom: the 0.3 limit dropped close bed views)",
     )
     min_score: float = param(0.25, "release")
+    max_excluded_share: float = param(
+        0.5,
+        "ours: the demo's held milk carton",
+        "a mask with more of its pixels on the robot or its held object is dropped (its rim "
+        "beyond the held object's silhouette mapped as streaks on the floor); 1 = off",
+    )
     reference_width: int = param(
         640,
         "ours: issue 6 bench",

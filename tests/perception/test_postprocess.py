@@ -322,3 +322,23 @@ def test_min_mask_pixels_scale_with_the_image_area_below_the_reference() -> None
     masks[0].flat[:6] = True
     masks[1].flat[:5] = True
     assert mask_filter(masks, np.ones(2), params).tolist() == [True, False]
+
+
+def test_masks_mostly_on_the_held_object_are_dropped() -> None:
+    h, w = 60, 80
+    held = rect_mask(h, w, 30, 20, 50, 40)  # the held object's silhouette (400 px)
+    rim = rect_mask(h, w, 28, 18, 52, 42)  # the detector's mask of it, 2 px too wide
+    mug = rect_mask(h, w, 5, 5, 25, 25)  # 400 px, a quarter of it behind the gripper
+    held_and_mug_corner = held | rect_mask(h, w, 15, 15, 25, 25)
+    masks = np.stack([rim, mug])
+    boxes = np.array([[28, 18, 52, 42], [5, 5, 25, 25]], np.float32)
+    scores = np.array([0.9, 0.9])
+    params = PostprocessParams.from_config(PerceptionConfig())
+    assert params.max_excluded_share == 0.5
+    kept = filter_segments(boxes, scores, masks, scores, (h, w, 3), params, held_and_mug_corner)
+    assert kept.index.tolist() == [1]  # the rim (176 px left of 576) is not mapped
+    assert kept.masks[0].sum() == mug.sum() - 100
+    # without the rule the rim survives the pixel removal
+    off = PostprocessParams.from_config(PerceptionConfig(max_excluded_share=1.0))
+    kept = filter_segments(boxes, scores, masks, scores, (h, w, 3), off, held_and_mug_corner)
+    assert kept.index.tolist() == [0, 1]

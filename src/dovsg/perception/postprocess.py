@@ -1,12 +1,15 @@
 """Detection post-processing of the paper, in numpy (torchvision's NMS does not work here).
 
-Order, per image: class-agnostic NMS on the detector's boxes -> (segmentation) -> robot and
-held-object pixels removed from the masks -> masks under ``min_mask_pixels`` (scaled by
-area below ``reference_width``), over
-``max_mask_fraction`` of the image (``max_mask_fraction_large`` for furniture labels), or
-with detector score under ``min_score`` dropped ->
-masks of boxes contained in a bigger box subtracted from the bigger one's mask -> masks left
-under ``min_mask_pixels`` dropped -> crops for the visual feature.
+Order, per image: class-agnostic NMS on the detector's boxes -> (segmentation) -> masks
+lying mostly on robot or held-object pixels (over ``max_excluded_share``) dropped: they show
+the robot or its load, and the rim a mask has beyond the held object's silhouette lands on
+whatever lies behind it (ours: the demo mapped a held milk carton's rim as streaks on the
+floor) -> robot and held-object pixels removed from the other masks -> masks under
+``min_mask_pixels`` (scaled by area below ``reference_width``), over ``max_mask_fraction``
+of the image (``max_mask_fraction_large`` for furniture labels), or with detector score
+under ``min_score`` dropped -> masks of boxes contained in a bigger box subtracted from the
+bigger one's mask -> masks left under ``min_mask_pixels`` dropped -> crops for the visual
+feature.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ class PostprocessParams:
     large_classes: frozenset[str] = frozenset()
     max_mask_fraction_large: float = 1.0
     reference_width: int = 0
+    max_excluded_share: float = 1.0
 
     def min_pixels(self, width: int) -> int:
         """``min_mask_pixels`` for an image ``width`` wide: scaled by area below the reference
@@ -67,6 +71,7 @@ class PostprocessParams:
             large_classes=frozenset(large),
             max_mask_fraction_large=cfg.max_mask_fraction_large,
             reference_width=cfg.reference_width,
+            max_excluded_share=cfg.max_excluded_share,
         )
 
 
@@ -267,8 +272,14 @@ def filter_segments(
             f"{len(boxes)} boxes, {len(scores)} scores, {len(masks)} masks, "
             f"{len(mask_scores)} mask scores: counts differ"
         )
-    masks = exclude_pixels(masks, excluded)
-    index = np.flatnonzero(mask_filter(masks, scores, params, labels))
+    on_robot = np.zeros(len(masks), dtype=bool)
+    if excluded is not None and params.max_excluded_share < 1.0 and len(masks):
+        total = masks.sum(axis=(1, 2))
+        masks = exclude_pixels(masks, excluded)
+        on_robot = masks.sum(axis=(1, 2)) < (1.0 - params.max_excluded_share) * total
+    else:
+        masks = exclude_pixels(masks, excluded)
+    index = np.flatnonzero(mask_filter(masks, scores, params, labels) & ~on_robot)
     sub = subtract_contained(
         boxes[index], masks[index], params.contained_inner, params.contained_outer
     )
