@@ -118,6 +118,9 @@ def test_pick_keeps_the_object_aside_and_place_returns_it_moved(
     assert box_id in held_objects(load_memory(mem, keyframes=False))
     versions = MemoryStore(mem).versions()
     assert versions == [1, 2, 3]  # the pick-up version, then the update's
+    # the box is in the gripper, not gone: the update while it is carried does not report it
+    carried = MemoryStore(mem).info(3).report or {}
+    assert box_id not in {c["object"] for c in carried.get("changes", [])}
     # placed 0.3 m along -x: back in the map with its id, where the views now see it
     shift = np.eye(4)
     shift[0, 3] = -0.3

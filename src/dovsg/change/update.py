@@ -246,9 +246,12 @@ def update_objects(
     # pieces of a re-identified object under another label (a banana's tip called plantain)
     folded = set(fold_fragments(new_map, created, set(renames.values()), cfg))
     created = [c for c in created if c not in folded]
+    # a held object enters the comparison only when the views found it again (placed): one
+    # still in the gripper is not gone from the room, and each update while it was carried
+    # reported it "removed" once more
     old_with_held = copy_objects(objects)
     for h in held:
-        if h.id not in old_with_held:
+        if h.id not in old_with_held and h.id in new_map:
             old_with_held.add(h)
     found_only = set()
     for cid in (c for c in created if c not in renames):
