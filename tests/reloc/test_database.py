@@ -97,3 +97,31 @@ def test_vlad_ranks_the_same_place_first(synthetic_db: KeyframeDatabase) -> None
     _, desc, _ = db.keypoints(3)
     sims = db.vlad_descriptors @ vlad(desc, db.vocabulary)
     assert int(np.argmax(sims)) == 3
+
+
+def test_cloud_sizes_and_the_keyframes_in_a_box(synthetic_db: KeyframeDatabase) -> None:
+    from dovsg.change.pose_check import keyframes_in_box
+
+    db = synthetic_db
+    for scale in range(len(db.voxel_sizes_m)):
+        sizes = db.cloud_sizes(scale)
+        assert sizes.tolist() == [len(db.cloud([k], scale).xyz) for k in range(len(db))]
+    joined = KeyframeDatabase.joined(db, [db])  # two segments: sizes follow the cloud order
+    assert joined.cloud_sizes(0).tolist() == 2 * db.cloud_sizes(0).tolist()
+
+    class OneByOne:  # an index without cloud_sizes: keyframes tested one at a time
+        voxel_sizes_m = db.voxel_sizes_m
+
+        def __len__(self) -> int:
+            return len(db)
+
+        def cloud(self, keyframes, scale):  # type: ignore[no-untyped-def]
+            return db.cloud(keyframes, scale)
+
+    for lo, hi, need in (([0, 0, 0], [1.5, 1.5, 1.0], 20), ([1, 1, 0], [3, 2, 2.5], 200)):
+        lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
+        got = keyframes_in_box(db, 0, lo_a, hi_a, need)
+        assert got == keyframes_in_box(OneByOne(), 0, lo_a, hi_a, need)
+        assert got and got == sorted(got)
+        assert keyframes_in_box(db, 0, lo_a, hi_a, 10**9) == []
+    assert keyframes_in_box(db, 0, np.full(3, 10.0), np.full(3, 11.0), 1) == []

@@ -92,6 +92,35 @@ def poorly_fitted(summaries: Sequence[dict[str, Any]], cfg: ChangeConfig) -> lis
     return out
 
 
+def keyframes_in_box(
+    database: Any, scale: int, lo: NDArray[np.float64], hi: NDArray[np.float64], need: int
+) -> list[int]:
+    """The keyframes with at least ``need`` stored points at ``scale`` inside [lo, hi].
+
+    With the index's ``cloud_sizes`` all keyframes are tested on one concatenated cloud: one
+    call per keyframe cost 0.35 s a stop on a 405-keyframe map, growing with the map (ours)."""
+    n = len(database)
+    sizes = getattr(database, "cloud_sizes", None)
+    if sizes is None:
+        return [
+            k
+            for k in range(n)
+            if int(_inside(database.cloud([k], scale).xyz, lo, hi).sum()) >= need
+        ]
+    counts = np.asarray(sizes(scale), dtype=np.int64)
+    if n == 0 or int(counts.sum()) == 0:
+        return []
+    inside = _inside(database.cloud(range(n), scale).xyz, lo, hi)
+    ends = np.cumsum(counts)
+    before = np.concatenate([[0], np.cumsum(inside, dtype=np.int64)])
+    per_kf = before[ends] - before[ends - counts]
+    return np.flatnonzero(per_kf >= need).tolist()
+
+
+def _inside(xyz: NDArray[Any], lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[Any]:
+    return np.all((xyz >= lo) & (xyz <= hi), axis=1)
+
+
 def refine_stop(
     views: Sequence[RGBDFrame], database: Any, cfg: ChangeConfig
 ) -> StopRefinement | None:
@@ -115,12 +144,7 @@ def refine_stop(
     src = np.asarray(source.points)
     lo = src.min(axis=0) - cfg.pose_refine_box_margin_m
     hi = src.max(axis=0) + cfg.pose_refine_box_margin_m
-    coarsest = int(np.argmax(sizes))
-    kfs = []
-    for k in range(len(database)):  # keyframes with stored points in the stop's box
-        xyz = database.cloud([k], coarsest).xyz
-        if int(np.all((xyz >= lo) & (xyz <= hi), axis=1).sum()) >= cfg.pose_refine_min_kf_points:
-            kfs.append(k)
+    kfs = keyframes_in_box(database, int(np.argmax(sizes)), lo, hi, cfg.pose_refine_min_kf_points)
     if not kfs:
         return None
     targets: dict[int, Any] = {}
@@ -128,7 +152,7 @@ def refine_stop(
     def target(scale: int) -> Any:
         if scale not in targets:
             c = database.cloud(kfs, scale)
-            inside = np.all((c.xyz >= lo) & (c.xyz <= hi), axis=1)
+            inside = _inside(c.xyz, lo, hi)
             t = _cloud(c.xyz[inside], c.normals[inside]).voxel_down_sample(sizes[scale])
             t.normalize_normals()
             targets[scale] = t

@@ -334,6 +334,15 @@ class KeyframeDatabase:
                 parts[name].append(seg[f"cloud{scale}_{name}"][off[j] : off[j + 1]])
         return KeyframeCloud(*(np.concatenate(parts[name]) for name in CLOUD_FIELDS))
 
+    def cloud_sizes(self, scale: int) -> NDArray[np.int64]:
+        """(len(self),) points per keyframe in its cloud at ICP scale index ``scale``, in the
+        order :meth:`cloud` concatenates them."""
+        if not self._segments:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate(
+            [np.diff(seg[f"cloud{scale}_offsets"]).astype(np.int64) for seg in self._segments]
+        )
+
     def _locate(self, k: int) -> tuple[dict[str, NDArray[Any]], int]:
         """The segment holding keyframe ``k`` and ``k``'s index inside it."""
         if not 0 <= k < len(self):
