@@ -236,7 +236,7 @@ def why_not_doable(
     renders and arm motions, no mapping): the Go to stances along the plan (start -> a -> b
     -> x, planned as the executor plans on the initial map), the modified object seen well
     enough from task 1's stances (dovsg) and by the room's scan (rebuild), and the arm
-    reaching a grasp of it from its stance."""
+    reaching a grasp of task 1's object and of the modified one from their stances."""
     from dovsg.robot.base_motion import pose_to_matrix
 
     world = ctx.world
@@ -245,6 +245,10 @@ def why_not_doable(
         return None if points is None else points(i.gt_id)
 
     sa = reach.stance(world, cfg, start[:2], a, pts(a))
+    if sa is not None and not arm_reaches(world, cfg, sa, a):
+        # task 1's object too (a glasses case on a 0.9 m cabinet top, named by its support,
+        # had no top-down pre-grasp the arm could take: every method failed its Pick up)
+        return "no grasp of task 1's object reachable from its stance"
     sb = None if sa is None else reach.stance(world, cfg, sa[:2], b, pts(b))
     sx = None if sb is None else reach.stance(world, cfg, sb[:2], x)  # x moved: its true box
     if sx is None:
