@@ -17,6 +17,7 @@ counts as inside (the release's hull test was off by one voxel).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -239,19 +240,16 @@ class ObjectShape:
 
     def container_hull(self, lift: float) -> Hull:
         """The hull swept ``lift`` upwards (cached per value)."""
-        key = f"hull+{lift!r}"
-        h = self._cache.get(key)
-        if not isinstance(h, Hull):
-            h = volume_hull(self.centres, self.voxel, lift)
-            self._cache[key] = h
-        return h
+        return self._cached_hull(f"hull+{lift!r}", volume_hull, lift)
 
     def open_hull(self, lift: float) -> Hull:
         """:func:`prism_hull` of the voxels (cached per value)."""
-        key = f"prism+{lift!r}"
+        return self._cached_hull(f"prism+{lift!r}", prism_hull, lift)
+
+    def _cached_hull(self, key: str, build: Callable[..., Hull], lift: float) -> Hull:
         h = self._cache.get(key)
         if not isinstance(h, Hull):
-            h = prism_hull(self.centres, self.voxel, lift)
+            h = build(self.centres, self.voxel, lift)
             self._cache[key] = h
         return h
 
