@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dovsg.change.update_rules import pair_lone_kinds
+from dovsg.change.reid_pairs import pair_lone_kinds
 from dovsg.config import Config
 from dovsg.mapping.objects import MapObject
 from tests.change.test_update_rules import _box

@@ -45,6 +45,12 @@ from dovsg.change.observations import (
     stop_reloc_config,
 )
 from dovsg.change.pose_check import coherent_motion, from_odometry, poorly_fitted, refine_stops
+from dovsg.change.reid_pairs import (
+    found_elsewhere,
+    pair_lone_kinds,
+    partly_gone,
+    reidentify_slid_parts,
+)
 from dovsg.change.reloc_index import concat_databases, describe_keyframes
 from dovsg.change.removal import (
     RemovalOutcome,
@@ -59,14 +65,10 @@ from dovsg.change.update_rules import (
     carry_parts,
     drop_old_place,
     fold_fragments,
-    found_elsewhere,
     join_partly_moved,
     keep_measured_in_place,
     merge_new_duplicates,
     observed_in_place_shares,
-    pair_lone_kinds,
-    partly_gone,
-    reidentify_slid_parts,
     restore_merged,
     seen_empty_shares,
     split_local,
