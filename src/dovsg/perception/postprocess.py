@@ -272,13 +272,13 @@ def filter_segments(
             f"{len(boxes)} boxes, {len(scores)} scores, {len(masks)} masks, "
             f"{len(mask_scores)} mask scores: counts differ"
         )
+    # the pixel counts are only needed when some pixels are excluded and the rule is on
+    counted = excluded is not None and params.max_excluded_share < 1.0
+    total = masks.sum(axis=(1, 2)) if counted else None
+    masks = exclude_pixels(masks, excluded)
     on_robot = np.zeros(len(masks), dtype=bool)
-    if excluded is not None and params.max_excluded_share < 1.0 and len(masks):
-        total = masks.sum(axis=(1, 2))
-        masks = exclude_pixels(masks, excluded)
+    if total is not None:
         on_robot = masks.sum(axis=(1, 2)) < (1.0 - params.max_excluded_share) * total
-    else:
-        masks = exclude_pixels(masks, excluded)
     index = np.flatnonzero(mask_filter(masks, scores, params, labels) & ~on_robot)
     sub = subtract_contained(
         boxes[index], masks[index], params.contained_inner, params.contained_outer
