@@ -86,11 +86,15 @@ def bench_changes(
     only: str = typer.Option(
         "", help="Comma-separated trials to run alone (level-k or room/level-k): diagnosis."
     ),
+    workers: int = typer.Option(
+        2, help="Processes that scan, map, draw and update in parallel (results do not change)."
+    ),
 ) -> None:
     """SCDA per level on simulated rooms (oracle perception), false changes per update.
 
     Scans, memories and trials are cached in --work-dir: a first run also scans and maps each
-    room and draws its trials (~15 s per trial here), a later one only updates."""
+    room and draws its trials (~15 s per trial here), a later one only updates.
+    --workers N runs rooms and trials in N processes; the scores do not depend on it."""
     from dovsg.eval.benchio import bench_document, write_bench
     from dovsg.eval.change_bench import markdown, run_change_bench
 
@@ -108,9 +112,11 @@ def bench_changes(
         progress=lambda m: err_console.print(m),
         keyframe_stride=keyframe_stride,
         only=[t for t in only.split(",") if t],
+        workers=workers,
     )
     results["command"] = (
         f"dovsg bench changes --keyframe-stride {keyframe_stride} --rooms {rooms} "
+        f"--workers {workers} "
         f"--levels {levels} --trials {trials} "
         f"--frames {frames} --width {width} --height {height} --seed {seed} --json {json_out}"
         + (f" --only {only}" if only else "")

@@ -8,10 +8,12 @@ trials are independent. Relocalisation failures count as updates that detected n
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from dovsg.config import Config
 from dovsg.eval.benchio import markdown_table, work_folder
@@ -24,6 +26,8 @@ from dovsg.eval.change_detection import (
 )
 from dovsg.eval.local_sga import SgaTrial, score_trial, sga_summary
 from dovsg.graph.scene_graph import SceneGraph
+
+T = TypeVar("T")
 
 PAPER = {"minor": 0.9537, "appearance": 0.9322, "positional": 0.9423}
 NEIGHBOUR_WEIGHT = 0.25
@@ -41,14 +45,223 @@ def _truth_of_reader(reader: Any, indices: Sequence[int], size: float) -> dict[s
     )
 
 
-def _trial_dirs(run: Path, level: str, count: int, seed: int, cfg: Config) -> list[Path]:
+def _trial_dir(run: Path, level: str, k: int, seed: int, cfg: Config) -> Path:
+    """Trial ``k`` of ``level``, drawn now when the folder lacks it (it depends only on
+    (seed, level, k), so trials can be drawn one by one, in any order or process)."""
     from dovsg.sim.trials import generate_trials
 
-    have = [run / "trials" / f"{level}-{k}" for k in range(count)]
-    missing = [k for k, d in enumerate(have) if not (d / "trial.json").is_file()]
-    if missing:  # trial k depends only on (seed, level, k): write the missing ones only
-        generate_trials(run, level, count - missing[0], seed, cfg, first=missing[0])
-    return have
+    trial = run / "trials" / f"{level}-{k}"
+    if not (trial / "trial.json").is_file():
+        generate_trials(run, level, 1, seed, cfg, first=k)
+    return trial
+
+
+@dataclass(frozen=True)
+class _Room:
+    """One room's scan folder and memory, and the scan frames the memory was made from."""
+
+    name: str
+    run: Path
+    memory: Path
+    frames: tuple[int, ...]
+
+
+@dataclass
+class _Outcome:
+    """One trial's scores (picklable: it comes back from a worker process)."""
+
+    level: str
+    record: dict[str, Any]
+    score: UpdateScore
+    first_fit: UpdateScore
+    sum_rank: UpdateScore
+    sga: SgaTrial
+
+
+def _prepare_room(
+    work: Path,
+    room: str,
+    seed: int,
+    frames: int,
+    width: int,
+    height: int,
+    stride: int,
+    cfg: Config,
+    progress: Callable[[str], None] = lambda m: None,
+) -> _Room:
+    """Scan and map ``room`` unless ``work`` holds them already."""
+    from dovsg.change.bootstrap import init_memory
+    from dovsg.io import open_dataset
+    from dovsg.sim.scan import scan_room
+
+    run = work / f"{room}-s{seed}"
+    if not (run / "scan.json").is_file():
+        progress(f"{room}: scanning ({frames} frames, {width}x{height})")
+        scan_room(room, seed, run, cfg, frames=frames, width=width, height=height)
+    tag = "" if stride == 3 else f"-k{stride}"
+    memory = work / f"{room}-s{seed}{tag}.mem"
+    idx = tuple(range(0, len(open_dataset(run)), stride))
+    if not (memory / "memory.json").is_file():
+        progress(f"{room}: mapping {len(idx)} frames into {memory}")
+        init_memory(open_dataset(run), memory, cfg, "oracle", list(idx))
+    return _Room(room, run, memory, idx)
+
+
+class _RoomState:
+    """What every trial of one room starts from: the initial memory, its relocaliser and
+    keyframes, the scan's instance voxels and their match to the map objects."""
+
+    def __init__(self, room: _Room, cfg: Config) -> None:
+        from dovsg.change.observations import relocaliser_for
+        from dovsg.io import open_dataset
+        from dovsg.memory import load_memory
+
+        self.snap = load_memory(room.memory, 1)
+        self.reloc = relocaliser_for(self.snap, cfg)
+        self.stored = [k.to_frame(i) for i, k in enumerate(self.snap.keyframes)]
+        self.scan_truth = _truth_of_reader(open_dataset(room.run), room.frames, cfg.voxel.size_m)
+        self.old_match = match_objects(
+            self.snap.objects,
+            self.scan_truth,
+            prefer_exact=True,
+            neighbour_weight=NEIGHBOUR_WEIGHT,
+        )
+        self.old_match_sum = match_objects(self.snap.objects, self.scan_truth, prefer_exact=True)
+        self.gt_before = SceneGraph.read(room.run / "gt" / "scene_graph.json")
+
+
+_STATE: dict[Path, _RoomState] = {}
+"""The room state of this process (one room at a time: a memory holds hundreds of MB)."""
+
+
+def _room_state(room: _Room, cfg: Config) -> _RoomState:
+    if room.memory not in _STATE:
+        _STATE.clear()
+        _STATE[room.memory] = _RoomState(room, cfg)
+    return _STATE[room.memory]
+
+
+def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outcome:
+    """Draw (when missing) and run one trial: relocalise the stop, update the initial memory
+    (nothing is committed), score the reported changes and the updated graph."""
+    from dovsg.change.observations import read_observations
+    from dovsg.change.update import UpdateRefused, plan_update
+    from dovsg.io import open_dataset
+
+    trial = _trial_dir(room.run, level, k, seed, cfg)
+    state = _room_state(room, cfg)
+    size = cfg.voxel.size_m
+    change = trial / "change"
+    truth = _read_json(change / "change.json")
+    t0 = time.perf_counter()
+    obs = read_observations(change / "obs", cfg, "oracle")
+    rec: dict[str, Any] = {"room": room.name, "level": level, "trial": trial.name}
+    try:
+        plan = plan_update(
+            state.snap.objects, state.snap.graph, 1, obs, state.reloc, cfg, state.stored
+        )
+    except UpdateRefused as exc:
+        score = first_fit = sum_rank = score_update([], truth, state.old_match, {})
+        rec["refused"] = exc.report["relocalisation"]["observations"]
+        # the graph was not updated: counted as wrong
+        sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
+    else:
+        new_truth: dict[str, Any] = {}
+        for o in obs:
+            r = open_dataset(o.folder)
+            for name, vs in _truth_of_reader(r, range(len(r)), size).items():
+                new_truth[name] = vs if name not in new_truth else new_truth[name].union(vs)
+        new_match = match_objects(
+            plan.update.objects, new_truth, prefer_exact=True, neighbour_weight=NEIGHBOUR_WEIGHT
+        )
+        changes = plan.report["changes"]
+        score = score_update(changes, truth, state.old_match, new_match, one_to_one=True)
+        sum_rank = score_update(
+            changes,
+            truth,
+            state.old_match_sum,
+            match_objects(plan.update.objects, new_truth, prefer_exact=True),
+            one_to_one=True,
+        )
+        first_fit = score_update(changes, truth, state.old_match, new_match, one_to_one=False)
+        sga = score_sga(
+            plan.graph,
+            plan.update.objects,
+            state.scan_truth,
+            new_truth,
+            state.gt_before,
+            SceneGraph.read(change / "scene_graph.json"),
+            [str(t["object"]) for t in truth],
+        )
+        rec["reported"] = [{k: c[k] for k in ("object", "label", "kind")} for c in changes]
+        rec["found"] = len(plan.report.get("found", []))
+        rec["pose_refinement"] = [
+            o.get("pose_refinement") for o in plan.report["relocalisation"]["observations"]
+        ]
+        rec["seconds"] = {k: round(v, 3) for k, v in plan.seconds.items()}
+    rec.update(score.to_dict())
+    rec["sga"] = sga.to_dict()
+    rec["wall_s"] = round(time.perf_counter() - t0, 2)
+    return _Outcome(level, rec, score, first_fit, sum_rank, sga)
+
+
+def _worker_init() -> None:
+    # one thread per worker: the workers already share the cores
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is optional
+        pass
+
+
+def _room_job(
+    work: str, room: str, seed: int, scan: tuple[int, int, int, int], cfg_d: Any
+) -> _Room:
+    frames, width, height, stride = scan
+    return _prepare_room(
+        Path(work), room, seed, frames, width, height, stride, Config.from_dict(cfg_d)
+    )
+
+
+def _trial_job(room: _Room, level: str, k: int, seed: int, cfg_d: Any) -> _Outcome:
+    return _run_trial(room, level, k, seed, Config.from_dict(cfg_d))
+
+
+def in_order(
+    fn: Callable[..., T],
+    jobs: Sequence[tuple[Any, ...]],
+    workers: int,
+    done: Callable[[int, T], None] = lambda i, r: None,
+    initializer: Callable[[], None] | None = None,
+) -> list[T]:
+    """``[fn(*job) for job in jobs]``, in ``workers`` spawned processes when > 1; the results
+    come back in the jobs' order whatever order they finish in (``done(i, result)`` is called
+    as each one finishes). An exception in a job is raised here."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if workers == 1 or len(jobs) <= 1:
+        out = []
+        for i, job in enumerate(jobs):
+            out.append(fn(*job))
+            done(i, out[-1])
+        return out
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from multiprocessing import get_context
+
+    results: dict[int, T] = {}
+    with ProcessPoolExecutor(
+        min(workers, len(jobs)), mp_context=get_context("spawn"), initializer=initializer
+    ) as pool:
+        pending = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                i = pending.pop(fut)
+                results[i] = fut.result()
+                done(i, results[i])
+    return [results[i] for i in range(len(jobs))]
 
 
 def run_change_bench(
@@ -64,121 +277,67 @@ def run_change_bench(
     progress: Callable[[str], None] = lambda m: None,
     keyframe_stride: int | None = None,
     only: Sequence[str] = (),
+    workers: int = 1,
 ) -> dict[str, Any]:
     """``keyframe_stride``: map every n-th scan frame (default ``scan.keyframe_stride``);
-    ``only``: run just these trials (``room/level-k`` or ``level-k``), for diagnosis."""
-    from dovsg.change.bootstrap import init_memory
-    from dovsg.change.observations import read_observations, relocaliser_for
-    from dovsg.change.update import UpdateRefused, plan_update
-    from dovsg.io import open_dataset
-    from dovsg.memory import load_memory
-    from dovsg.sim.scan import scan_room
-
-    size = cfg.voxel.size_m
+    ``only``: run just these trials (``room/level-k`` or ``level-k``), for diagnosis;
+    ``workers``: processes that scan, map, draw and update in parallel (the results do not
+    depend on it: each trial depends only on its room's memory and its own draw)."""
+    stride = keyframe_stride or cfg.scan.keyframe_stride
     per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     first_fit_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sum_rank_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sga_level: dict[str, list[SgaTrial]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
+    cfg_d = cfg.to_dict()
     with work_folder(work_dir, "dovsg-bench-changes-") as work:
-        for room in rooms:
-            run = work / f"{room}-s{seed}"
-            if not (run / "scan.json").is_file():
-                progress(f"{room}: scanning ({frames} frames, {width}x{height})")
-                scan_room(room, seed, run, cfg, frames=frames, width=width, height=height)
-            reader = open_dataset(run)
-            stride = keyframe_stride or cfg.scan.keyframe_stride
-            tag = "" if stride == 3 else f"-k{stride}"
-            memory = work / f"{room}-s{seed}{tag}.mem"
-            idx = list(range(0, len(reader), stride))
-            if not (memory / "memory.json").is_file():
-                progress(f"{room}: mapping {len(idx)} frames into {memory}")
-                init_memory(reader, memory, cfg, "oracle", idx)
-            snap = load_memory(memory, 1)
-            reloc = relocaliser_for(snap, cfg)
-            stored = [k.to_frame(i) for i, k in enumerate(snap.keyframes)]
-            scan_truth = _truth_of_reader(reader, idx, size)
-            old_match = match_objects(
-                snap.objects, scan_truth, prefer_exact=True, neighbour_weight=NEIGHBOUR_WEIGHT
+        if workers == 1:
+            prepared = [
+                _prepare_room(work, r, seed, frames, width, height, stride, cfg, progress)
+                for r in rooms
+            ]
+        else:
+            progress(f"preparing {len(rooms)} rooms in {workers} processes")
+            prepared = in_order(
+                _room_job,
+                [(str(work), r, seed, (frames, width, height, stride), cfg_d) for r in rooms],
+                workers,
+                lambda i, r: progress(f"{r.name}: scan and memory ready"),
+                _worker_init,
             )
-            old_match_sum = match_objects(snap.objects, scan_truth, prefer_exact=True)
-            gt_before = SceneGraph.read(run / "gt" / "scene_graph.json")
-            for level in levels:
-                for trial in _trial_dirs(run, level, trials, seed, cfg):
-                    if only and not {trial.name, f"{room}/{trial.name}"} & set(only):
-                        continue
-                    change = trial / "change"
-                    truth = _read_json(change / "change.json")
-                    t0 = time.perf_counter()
-                    obs = read_observations(change / "obs", cfg, "oracle")
-                    rec: dict[str, Any] = {"room": room, "level": level, "trial": trial.name}
-                    try:
-                        plan = plan_update(snap.objects, snap.graph, 1, obs, reloc, cfg, stored)
-                    except UpdateRefused as exc:
-                        score = first_fit = sum_rank = score_update([], truth, old_match, {})
-                        rec["refused"] = exc.report["relocalisation"]["observations"]
-                        # the graph was not updated: counted as wrong
-                        sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
-                    else:
-                        new_truth: dict[str, Any] = {}
-                        for o in obs:
-                            r = open_dataset(o.folder)
-                            for name, vs in _truth_of_reader(r, range(len(r)), size).items():
-                                new_truth[name] = (
-                                    vs if name not in new_truth else new_truth[name].union(vs)
-                                )
-                        new_match = match_objects(
-                            plan.update.objects,
-                            new_truth,
-                            prefer_exact=True,
-                            neighbour_weight=NEIGHBOUR_WEIGHT,
-                        )
-                        score = score_update(
-                            plan.report["changes"], truth, old_match, new_match, one_to_one=True
-                        )
-                        sum_rank = score_update(
-                            plan.report["changes"],
-                            truth,
-                            old_match_sum,
-                            match_objects(plan.update.objects, new_truth, prefer_exact=True),
-                            one_to_one=True,
-                        )
-                        first_fit = score_update(
-                            plan.report["changes"], truth, old_match, new_match, one_to_one=False
-                        )
-                        sga = score_sga(
-                            plan.graph,
-                            plan.update.objects,
-                            scan_truth,
-                            new_truth,
-                            gt_before,
-                            SceneGraph.read(change / "scene_graph.json"),
-                            [str(t["object"]) for t in truth],
-                        )
-                        rec["reported"] = [
-                            {k: c[k] for k in ("object", "label", "kind")}
-                            for c in plan.report["changes"]
-                        ]
-                        rec["found"] = len(plan.report.get("found", []))
-                        rec["pose_refinement"] = [
-                            o.get("pose_refinement")
-                            for o in plan.report["relocalisation"]["observations"]
-                        ]
-                        rec["seconds"] = {k: round(v, 3) for k, v in plan.seconds.items()}
-                    rec.update(score.to_dict())
-                    rec["sga"] = sga.to_dict()
-                    rec["wall_s"] = round(time.perf_counter() - t0, 2)
-                    per_level[level].append(score)
-                    first_fit_level[level].append(first_fit)
-                    sum_rank_level[level].append(sum_rank)
-                    sga_level[level].append(sga)
-                    records.append(rec)
-                    progress(
-                        f"{room} {trial.name}: detected {len(score.detected)}/{len(score.truth)}, "
-                        f"false {len(score.false)}"
-                        + (" (relocalisation refused)" if "refused" in rec else "")
-                    )
+        jobs = [
+            (room, level, k, seed, cfg_d)
+            for room in prepared
+            for level in levels
+            for k in range(trials)
+            if not only or {f"{level}-{k}", f"{room.name}/{level}-{k}"} & set(only)
+        ]
+
+        def report(i: int, out: _Outcome) -> None:
+            r = out.record
+            progress(
+                f"[{i + 1}/{len(jobs)}] {r['room']} {r['trial']}: detected "
+                f"{len(out.score.detected)}/{len(out.score.truth)}, false {len(out.score.false)}"
+                + (" (relocalisation refused)" if "refused" in r else "")
+            )
+
+        if workers == 1:  # in this process, with the configuration object itself
+            outcomes = in_order(
+                lambda room, level, k, s, _: _run_trial(room, level, k, s, cfg),
+                jobs,
+                1,
+                report,
+            )
+        else:
+            outcomes = in_order(_trial_job, jobs, workers, report, _worker_init)
+        _STATE.clear()
+    for out in outcomes:
+        per_level[out.level].append(out.score)
+        first_fit_level[out.level].append(out.first_fit)
+        sum_rank_level[out.level].append(out.sum_rank)
+        sga_level[out.level].append(out.sga)
+        records.append(out.record)
     summary = {lv: scda(s) for lv, s in per_level.items()}
     all_scores = [s for v in per_level.values() for s in v]
     return {
@@ -198,7 +357,8 @@ def run_change_bench(
         "paper_scda": {lv: PAPER.get(lv) for lv in levels},
         "rooms": list(rooms),
         "scan": {"frames": frames, "width": width, "height": height, "seed": seed},
-        "keyframe_stride": keyframe_stride or cfg.scan.keyframe_stride,
+        "keyframe_stride": stride,
+        "workers": workers,
         "records": records,
         "wall_s": round(time.perf_counter() - t_all, 1),
     }
