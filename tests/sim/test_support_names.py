@@ -8,7 +8,7 @@ from dovsg.graph import build_graph
 from dovsg.graph.layouts import box_voxels
 from dovsg.mapping.objects import MapObject
 from dovsg.planning.grounding import Grounded, ground
-from dovsg.sim.trials import support_names
+from dovsg.sim.naming import support_names
 from tests.word_encoder import WordEncoder
 
 V = 0.02

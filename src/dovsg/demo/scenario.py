@@ -109,7 +109,7 @@ def _keep(src: Path, dst: Path) -> Path:
 def by_class(draw: dict[str, Any]) -> bool:
     """A trial filter (``sim.trials`` ``accept``): every object of the draw is named by its
     class alone (a colour word in front means the class repeats in the room)."""
-    from dovsg.sim.trials import COLOUR_NAMES
+    from dovsg.sim.naming import COLOUR_NAMES
 
     return all(name.split(" ", 1)[0] not in COLOUR_NAMES for name in draw["names"])
 
