@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from dovsg.config import Config
 from dovsg.geometry.camera import backproject, project
+from dovsg.geometry.transforms import invert
 from dovsg.geometry.voxels import VoxelSet, point_keys
 from dovsg.mapping.lifting import depth_edges
 from dovsg.mapping.objects import MapObject, ObjectMap
@@ -70,6 +71,35 @@ class RemovalThresholds:
             c.removal_disparity_noise_px,
             c.removal_stereo_baseline_m,
         )
+
+
+def _box_corners(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(..., 8, 3) corners of boxes [lo, hi] (..., 3)."""
+    bits = ((np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1).astype(bool)
+    return np.where(bits, hi[..., None, :], lo[..., None, :])
+
+
+def _pixel_window(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], view: RGBDFrame
+) -> tuple[slice, slice] | None:
+    """(rows, columns) holding every pixel whose back-projected point can lie in the box
+    [lo, hi] (its corners' image bounds plus a pixel); None when the box reaches behind
+    the camera (its image is unbounded) or the window is the whole image."""
+    assert view.pose is not None
+    intr = view.intrinsics
+    w2c = invert(np.asarray(view.pose, dtype=np.float64))
+    cam = _box_corners(lo, hi) @ w2c[:3, :3].T + w2c[:3, 3]
+    if not cam[:, 2].min() > 1e-3:
+        return None
+    u = intr.fx * cam[:, 0] / cam[:, 2] + intr.cx
+    v = intr.fy * cam[:, 1] / cam[:, 2] + intr.cy
+    u0, u1 = int(max(0, np.floor(u.min()) - 1)), int(min(intr.width, np.ceil(u.max()) + 2))
+    v0, v1 = int(max(0, np.floor(v.min()) - 1)), int(min(intr.height, np.ceil(v.max()) + 2))
+    if u0 >= u1 or v0 >= v1:
+        return slice(0, 0), slice(0, 0)
+    if (u0, v0, u1, v1) == (0, 0, intr.width, intr.height):
+        return None
+    return slice(v0, v1), slice(u0, u1)
 
 
 def obsolete_in_view(
@@ -131,11 +161,16 @@ def obsolete_in_view(
             th.keep_radius_vox,
             max(th.keep_radius_vox, th.keep_radius_max_vox),
         ).astype(np.int64)
-        pts, _ = backproject(depth, intr, mask=usable, pose=view.pose)
         # only points within the largest radius of some candidate can keep it: voxelising
         # the rest of the image (most of it, for a few candidates) changed nothing
         reach = (float(radius.max()) + 1.0) * th.voxel_size_m
         lo, hi = centres[cand].min(axis=0) - reach, centres[cand].max(axis=0) + reach
+        window = _pixel_window(lo, hi, view)
+        near_box = usable
+        if window is not None:  # the pixels whose rays can meet that box
+            near_box = np.zeros_like(usable)
+            near_box[window] = usable[window]
+        pts, _ = backproject(depth, intr, mask=near_box, pose=view.pose)
         pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
         seen = VoxelSet.from_points(pts, size=th.voxel_size_m)
         keep = np.zeros(cand.size, dtype=bool)
@@ -165,10 +200,61 @@ class RemovalOutcome:
         return {oid for oid, k in self.voxels_removed.items() if k > 0}
 
 
+CULL_CHUNK = 512
+"""Voxels per box of the view cull (consecutive rows; keys sort by x, so a box is a slab)."""
+
+CULL_MARGIN_PX = 1.0
+"""Pixels beyond the image a box must lie to be skipped: far more than any rounding."""
+
+
+def _chunk_boxes(
+    centres: NDArray[np.float64], chunk: int = CULL_CHUNK
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Row starts and the lowest / highest centre of each run of ``chunk`` rows."""
+    starts = np.arange(0, centres.shape[0], chunk, dtype=np.int64)
+    lo = np.minimum.reduceat(centres, starts, axis=0)
+    hi = np.maximum.reduceat(centres, starts, axis=0)
+    return starts, lo, hi
+
+
+def boxes_in_view(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], view: RGBDFrame, th: RemovalThresholds
+) -> NDArray[np.bool_]:
+    """(M,) bool: axis-aligned boxes [lo, hi] (M, 3) that may hold a voxel ``view`` sees
+    through. False only when the whole box lies behind the camera, beyond
+    ``depth_max_m`` or more than :data:`CULL_MARGIN_PX` past one image edge: a linear test
+    on the box's 8 corners, exact for every point inside, so no voxel of a False box passes
+    :func:`obsolete_in_view`'s ``inside`` (or, beyond the depth range, its depth gap)."""
+    if view.pose is None:
+        raise ValueError(f"view {view.frame_id} has no pose: relocalise it first")
+    intr = view.intrinsics
+    pad = 1e-6  # metres: the corners round differently from the voxels they bound
+    corners = _box_corners(lo - pad, hi + pad)
+    w2c = invert(np.asarray(view.pose, dtype=np.float64))
+    cam = corners @ w2c[:3, :3].T + w2c[:3, 3]
+    x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
+    tol, m = 1e-6, CULL_MARGIN_PX
+    # u < -0.5 - m  <=>  fx x + (cx + 0.5 + m) z < 0 for z > 0 (points at z <= 0 are out)
+    out = (
+        (z.max(axis=1) >= -tol)
+        & ((intr.fx * x + (intr.cx + 0.5 + m) * z).max(axis=1) >= -tol)
+        & ((intr.fx * x + (intr.cx - intr.width + 0.5 - m) * z).min(axis=1) <= tol)
+        & ((intr.fy * y + (intr.cy + 0.5 + m) * z).max(axis=1) >= -tol)
+        & ((intr.fy * y + (intr.cy - intr.height + 0.5 - m) * z).min(axis=1) <= tol)
+    )
+    if min(th.delta_z_m, th.delta_z_colour_m) >= 0:
+        # a usable pixel is nearer than depth_max_m, so a voxel beyond it has dz < 0
+        out &= z.min(axis=1) <= th.depth_max_m + 1e-3
+    return np.asarray(out, dtype=bool)
+
+
 def obsolete_mask(
     objects: ObjectMap, views: Sequence[RGBDFrame], th: RemovalThresholds
 ) -> tuple[list[str], NDArray[np.int64], NDArray[np.bool_]]:
-    """All stored voxels at once: (object ids, owner row per voxel, obsolete per voxel)."""
+    """All stored voxels at once: (object ids, owner row per voxel, obsolete per voxel).
+
+    Each view tests only the voxels of the boxes :func:`boxes_in_view` keeps (ours: most
+    of the map lies outside a stop's views; the result is the same as testing them all)."""
     objs = [o for o in objects if len(o.voxels)]
     ids = [o.id for o in objs]
     if not objs:
@@ -177,8 +263,15 @@ def obsolete_mask(
     colours = np.concatenate([o.voxels.colours for o in objs]).astype(np.float32)
     owner = np.repeat(np.arange(len(objs)), [len(o.voxels) for o in objs])
     gone = np.zeros(centres.shape[0], dtype=bool)
+    starts, lo, hi = _chunk_boxes(centres)
+    sizes = np.diff(np.append(starts, centres.shape[0]))
     for view in views:
-        gone |= obsolete_in_view(centres, colours, view, th)
+        live = boxes_in_view(lo, hi, view, th)
+        if live.all():
+            gone |= obsolete_in_view(centres, colours, view, th)
+        elif live.any():
+            rows = np.flatnonzero(np.repeat(live, sizes))
+            gone[rows] |= obsolete_in_view(centres[rows], colours[rows], view, th)
     return ids, owner, gone
 
 
@@ -245,6 +338,7 @@ def remove_obsolete(objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config)
 __all__ = [
     "RemovalOutcome",
     "RemovalThresholds",
+    "boxes_in_view",
     "obsolete_in_view",
     "obsolete_mask",
     "remove_obsolete",

@@ -29,6 +29,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from dovsg.config import MappingConfig
+from dovsg.geometry.components import connected_labels
 from dovsg.geometry.filters import depth_edge_mask
 from dovsg.geometry.voxels import (
     BITS,
@@ -125,14 +126,42 @@ def adaptive_eps(
     return float(np.percentile(dist[:, k], percentile))
 
 
+NUMPY_COMPONENTS_MAX_PAIRS = 20_000
+"""Up to this many core pairs DBSCAN's components come from numpy rounds (ours: scipy's
+sparse-matrix checks cost ~0.2 ms a call, most of the work for a small detection); above
+it scipy's search is faster. Both number components alike, so the result is the same."""
+
+
+def _scipy_components(
+    n: int, a: NDArray[np.int64], b: NDArray[np.int64], both: NDArray[np.bool_], split: int
+) -> NDArray[np.int64]:
+    """Components of the core pairs ``both`` by scipy: from the first ``split`` pairs, then
+    the other pairs only join components (one gather each, no graph of their own)."""
+    first = np.flatnonzero(both[:split])
+    graph = coo_matrix((np.ones(first.shape[0], np.int8), (a[first], b[first])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    if split < a.shape[0]:
+        rest = np.flatnonzero(both[split:]) + split
+        ca, cb = comp[a[rest]], comp[b[rest]]
+        joins = ca != cb
+        if joins.any():
+            m = int(comp.max()) + 1
+            links = coo_matrix(
+                (np.ones(int(joins.sum()), np.int8), (ca[joins], cb[joins])), shape=(m, m)
+            )
+            _, merged = connected_components(links, directed=False)
+            comp = merged[comp]
+    return np.asarray(comp, dtype=np.int64)
+
+
 def _largest_from_pairs(
     n: int, pairs: NDArray[np.int64], min_samples: int, near: int | None = None
 ) -> NDArray[np.bool_]:
     """DBSCAN's largest cluster given all unordered neighbour pairs within eps.
 
     With ``near``, the first ``near`` pairs already connect every core point to its
-    neighbours in the 26-neighbourhood: the components come from those, and the other pairs
-    only join components (one gather each, no graph of their own).
+    neighbours in the 26-neighbourhood: on scipy's path the components come from those, and
+    the other pairs only join components.
     """
     keep = np.zeros(n, dtype=bool)
     a, b = pairs[:, 0], pairs[:, 1]
@@ -144,19 +173,12 @@ def _largest_from_pairs(
     both = core_a & core_b
     split = pairs.shape[0] if near is None else near
     first = np.flatnonzero(both[:split])
-    graph = coo_matrix((np.ones(first.shape[0], np.int8), (a[first], b[first])), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    if split < pairs.shape[0]:
-        rest = np.flatnonzero(both[split:]) + split
-        ca, cb = comp[a[rest]], comp[b[rest]]
-        joins = ca != cb
-        if joins.any():
-            m = int(comp.max()) + 1
-            links = coo_matrix(
-                (np.ones(int(joins.sum()), np.int8), (ca[joins], cb[joins])), shape=(m, m)
-            )
-            _, merged = connected_components(links, directed=False)
-            comp = merged[comp]
+    if first.shape[0] <= NUMPY_COMPONENTS_MAX_PAIRS:
+        # numbered by lowest node as scipy numbers them, so ties in "largest" fall alike
+        sel = np.concatenate([first, np.flatnonzero(both[split:]) + split])
+        comp = connected_labels(n, a[sel], b[sel])
+    else:
+        comp = _scipy_components(n, a, b, both, split)
     label = np.where(core, comp, -1)
     if not core.all():
         # border points: take the cluster of any core neighbour
