@@ -49,8 +49,52 @@ class Context:
 
     def pixels(self, pose: NDArray[np.float64], inst: Instance) -> int:
         s = self.cfg.sim
+        if not may_show(body_aabb(self.world, inst.uid), pose, self.intr, s.near_m, s.far_m):
+            return 0  # most stops' views miss the object entirely: no render needed
         view = render(self.world, pose, self.intr, s.near_m, s.far_m)
         return int((view.instances == inst.instance_id).sum())
+
+
+def body_aabb(world: SimWorld, uid: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """World AABB of a whole body (its base and every link): it holds any instance on it."""
+    p, c = world.p, world.client
+    boxes = [
+        p.getAABB(uid, link, physicsClientId=c)
+        for link in range(-1, p.getNumJoints(uid, physicsClientId=c))
+    ]
+    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+
+FRUSTUM_MARGIN_PX = 2.0  # ours: beyond the renderer's one-pixel row offset (sim/render.py)
+
+
+def may_show(
+    box: tuple[NDArray[np.float64], NDArray[np.float64]],
+    camera_to_world: NDArray[np.float64],
+    intr: Intrinsics,
+    near: float,
+    far: float,
+) -> bool:
+    """False only when the box lies wholly outside the camera's view frustum (every corner on
+    the outer side of one of its six planes), so a render could not show any of it; True may
+    still render nothing (occlusion, a box corner case)."""
+    lo, hi = box
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    rot, t = camera_to_world[:3, :3], camera_to_world[:3, 3]
+    x, y, z = ((corners - t) @ rot).T  # camera frame (OpenCV: x right, y down, z forward)
+    m = FRUSTUM_MARGIN_PX
+    # each inequality holds inside the frustum: u >= -m, u <= W + m, v likewise, near <= z <= far
+    inside = (
+        intr.fx * x + (intr.cx + m) * z >= 0,
+        intr.fx * x + (intr.cx - intr.width - m) * z <= 0,
+        intr.fy * y + (intr.cy + m) * z >= 0,
+        intr.fy * y + (intr.cy - intr.height - m) * z <= 0,
+        z >= near,
+        z <= far,
+    )
+    return all(bool(side.any()) for side in inside)
 
 
 def pose_record(world: SimWorld, inst: Instance) -> list[list[float]]:
