@@ -303,7 +303,9 @@ def run_change_bench(
                 _room_job,
                 [(str(work), r, seed, (frames, width, height, stride), cfg_d) for r in rooms],
                 workers,
-                lambda i, r: progress(f"{r.name}: scan and memory ready"),
+                lambda i, r: progress(
+                    f"{r.name}: scan and memory ready ({time.perf_counter() - t_all:.0f} s)"
+                ),
                 _worker_init,
             )
         jobs = [
@@ -317,7 +319,8 @@ def run_change_bench(
         def report(i: int, out: _Outcome) -> None:
             r = out.record
             progress(
-                f"[{i + 1}/{len(jobs)}] {r['room']} {r['trial']}: detected "
+                f"[{i + 1}/{len(jobs)}, {time.perf_counter() - t_all:.0f} s] "
+                f"{r['room']} {r['trial']}: detected "
                 f"{len(out.score.detected)}/{len(out.score.truth)}, false {len(out.score.false)}"
                 + (" (relocalisation refused)" if "refused" in r else "")
             )
