@@ -296,6 +296,13 @@ class MappingConfig:
     lift_edge_margin_px: int = param(
         0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"
     )
+    lift_depth_max_m: float = param(
+        3.5,
+        "ours: bench changes (office)",
+        "masks are lifted up to this depth (scan.depth_max_m when that is larger): the scan's "
+        "2 m left a bottle and a can the scan saw 2-3.4 m away in most views unmapped, and the "
+        "update lifts its views to change.lift_depth_max_m = 3.5 m anyway; 0 = the scan's",
+    )
 
 
 @dataclass

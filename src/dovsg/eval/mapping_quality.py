@@ -25,6 +25,7 @@ from scipy.optimize import linear_sum_assignment
 from dovsg.config import Config
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.mapping.lifting import mask_voxels
+from dovsg.mapping.mapper import lift_depth_max
 from dovsg.mapping.objects import ObjectMap
 from dovsg.perception.synonyms import synonym_set
 from dovsg.types import RGBDFrame
@@ -73,13 +74,14 @@ def ground_truth_instances(
     acc: dict[int, list[VoxelSet]] = {}
     seen: dict[int, int] = {}
     s = cfg.scan
+    depth_max = lift_depth_max(cfg)  # the range the mapper lifts
     for frame, inst in views:
         ids = np.unique(inst)
         for iid in ids.tolist():
             rec = instances.get(int(iid))
             if rec is None or rec.get("label") in skip or rec.get("category") == "structure":
                 continue
-            vox = mask_voxels(frame, inst == iid, cfg.voxel.size_m, s.depth_min_m, s.depth_max_m)
+            vox = mask_voxels(frame, inst == iid, cfg.voxel.size_m, s.depth_min_m, depth_max)
             if len(vox) >= min_voxels:
                 seen[iid] = seen.get(iid, 0) + 1
             if len(vox):

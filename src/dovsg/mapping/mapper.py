@@ -62,6 +62,12 @@ class FinalReport:
     objects: int
 
 
+def lift_depth_max(config: Config) -> float:
+    """The farthest depth the mapper lifts: ``mapping.lift_depth_max_m`` or the scan's cap,
+    whichever is larger (a memory update raises the scan's to ``change.lift_depth_max_m``)."""
+    return max(config.scan.depth_max_m, config.mapping.lift_depth_max_m)
+
+
 def _feature_ok(f: NDArray[np.float32] | None) -> bool:
     return f is None or (f.ndim == 1 and f.size > 0 and bool(np.all(np.isfinite(f))))
 
@@ -118,9 +124,10 @@ class Mapper:
             self._warn("frame without pose", report, f"frame {frame.frame_id}", len(detections))
             return [], report
         scan = self.config.scan
+        depth_max = lift_depth_max(self.config)
         depth = frame.depth
         with np.errstate(invalid="ignore"):
-            valid = np.isfinite(depth) & (depth >= scan.depth_min_m) & (depth <= scan.depth_max_m)
+            valid = np.isfinite(depth) & (depth >= scan.depth_min_m) & (depth <= depth_max)
         if not valid.any():
             self._warn(
                 "frame without valid depth", report, f"frame {frame.frame_id}", len(detections)
@@ -159,7 +166,7 @@ class Mapper:
                 lifted_px,
                 size,
                 scan.depth_min_m,
-                scan.depth_max_m,
+                depth_max,
                 ppv,
                 one_per_view=True,
             )
@@ -263,4 +270,4 @@ def object_voxel_count(objects: ObjectMap) -> int:
     return int(sum(len(o.voxels) for o in objects))
 
 
-__all__ = ["FinalReport", "FrameReport", "Mapper", "object_voxel_count"]
+__all__ = ["FinalReport", "FrameReport", "Mapper", "lift_depth_max", "object_voxel_count"]
