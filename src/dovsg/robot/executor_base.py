@@ -156,27 +156,12 @@ class ExecutorBase:
     def _step_towards(self, point: np.ndarray, distance_m: float) -> float:
         """Turn to face ``point`` and drive up to ``distance_m`` towards it (the robot stops
         short of any collision); returns the distance the odometry counted."""
-        x, y, yaw = matrix_to_pose(self.robot.base_pose())
-        turn = float(np.arctan2(point[1] - y, point[0] - x)) - yaw
-        turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
-        nav = self.cfg.navigation
-        w = np.deg2rad(nav.max_angular_deg_s) * np.sign(turn)
-        if abs(turn) > 1e-3:
-            self.robot.move_base_velocity(0.0, float(w), abs(turn) / abs(float(w)))
-        res = self.robot.move_base_velocity(
-            nav.max_linear_mps / 2, 0.0, distance_m / (nav.max_linear_mps / 2)
-        )
-        return round(float(res.travelled_m), 3)
+        return step_towards(self.robot, self.cfg, point, distance_m)
 
     def _via_above(self, pose: Pose) -> MotionResult:
         """``pose`` reached from ``executor.approach_above_m`` straight above it, down a line;
         the first refusal's result when neither works."""
-        above = pose.copy()
-        above[2, 3] += self.cfg.executor.approach_above_m
-        first = self.robot.move_arm_pose(above)
-        if not first.ok:
-            return first
-        return self.robot.move_arm_line(pose)  # refused: the arm stays above (caller: home)
+        return via_above(self.robot, self.cfg, pose)
 
     def _clear_and_home(self, released: Pose, home: tuple[float, ...]) -> None:
         """After a release: back out along the approach (up for a top-down gripper, away for
@@ -196,3 +181,31 @@ class ExecutorBase:
         """Back out along the approach to the pre-grasp, then home (each may be refused)."""
         self.robot.move_arm_line(pre)
         self.robot.move_arm_joints(home)
+
+
+def step_towards(robot: Robot, cfg: Config, point: np.ndarray, distance_m: float) -> float:
+    """Turn ``robot`` to face ``point`` and drive up to ``distance_m`` towards it (it stops
+    short of any collision); the distance the odometry counted (the draw's arm check uses
+    this too)."""
+    x, y, yaw = matrix_to_pose(robot.base_pose())
+    turn = float(np.arctan2(point[1] - y, point[0] - x)) - yaw
+    turn = float((turn + np.pi) % (2 * np.pi) - np.pi)
+    nav = cfg.navigation
+    w = np.deg2rad(nav.max_angular_deg_s) * np.sign(turn)
+    if abs(turn) > 1e-3:
+        robot.move_base_velocity(0.0, float(w), abs(turn) / abs(float(w)))
+    res = robot.move_base_velocity(
+        nav.max_linear_mps / 2, 0.0, distance_m / (nav.max_linear_mps / 2)
+    )
+    return round(float(res.travelled_m), 3)
+
+
+def via_above(robot: Robot, cfg: Config, pose: Pose) -> MotionResult:
+    """``pose`` reached from ``executor.approach_above_m`` straight above it, down a line;
+    the first refusal's result when neither works."""
+    above = pose.copy()
+    above[2, 3] += cfg.executor.approach_above_m
+    first = robot.move_arm_pose(above)
+    if not first.ok:
+        return first
+    return robot.move_arm_line(pose)  # refused: the arm stays above (caller: home)

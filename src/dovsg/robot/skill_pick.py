@@ -3,10 +3,13 @@ approach, close, lift; step closer once when every candidate is out of reach."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dovsg.config import Config
 from dovsg.manipulation import (
     GraspError,
     feasible_grasps,
@@ -18,7 +21,9 @@ from dovsg.planning.grounding import Grounded
 if TYPE_CHECKING:
     pass
 
-from dovsg.robot.executor_base import Attempt, ExecutorBase
+from dovsg.robot.executor_base import Attempt, ExecutorBase, step_towards, via_above
+from dovsg.robot.protocol import MotionResult, Robot
+from dovsg.types import Pose
 
 
 class PickSkill(ExecutorBase):
@@ -65,19 +70,8 @@ class PickSkill(ExecutorBase):
             lift = grasp.copy()
             lift[2, 3] += mc.lift_m
             self.robot.open_gripper()
-            # the pre-grasp back along the approach; a shorter one when the arm cannot reach
-            # that far (an object at the edge of the reach)
-            for back in (mc.pregrasp_m, mc.pregrasp_m / 2):
-                pre = grasp.copy()
-                pre[:3, 3] -= back * grasp[:3, 2]
-                res = self.robot.move_arm_pose(pre)
-                if not res.ok and res.collision is not None:
-                    # the swing from home sweeps the arm through a neighbour (a counter's
-                    # edge over an open drawer): reach a pose above first, then go down
-                    res = self._via_above(pre)
-                if res.ok:
-                    break
-                reasons.append(f"{cand.kind} pre-grasp {back:.2f} m: {res.reason}")
+            res, pre, refused = approach_pregrasp(self.robot, self.cfg, grasp, cand.kind)
+            reasons += refused
             if not res.ok:
                 self.robot.move_arm_joints(home)
                 continue
@@ -145,6 +139,81 @@ class PickSkill(ExecutorBase):
             if self.robot.move_arm_joints(home).ok:
                 return True
         return False
+
+
+def approach_pregrasp(
+    robot: Robot, cfg: Config, grasp: Pose, kind: str
+) -> tuple[MotionResult, Pose, list[str]]:
+    """The arm to the pre-grasp of ``grasp`` (TCP in the base frame) back along the approach;
+    a shorter one when the arm cannot reach that far (an object at the edge of the reach).
+    Returns the last motion's result, the pre-grasp it aimed at and the refusals."""
+    mc = cfg.manipulation
+    reasons: list[str] = []
+    for back in (mc.pregrasp_m, mc.pregrasp_m / 2):
+        pre = grasp.copy()
+        pre[:3, 3] -= back * grasp[:3, 2]
+        res = robot.move_arm_pose(pre)
+        if not res.ok and res.collision is not None:
+            # the swing from home sweeps the arm through a neighbour (a counter's edge over
+            # an open drawer): reach a pose above first, then go down
+            res = via_above(robot, cfg, pre)
+        if res.ok:
+            break
+        reasons.append(f"{kind} pre-grasp {back:.2f} m: {res.reason}")
+    return res, pre, reasons
+
+
+@dataclass(frozen=True)
+class GraspReach:
+    """Whether Pick up's motions reach a grasp (:func:`grasp_reach`)."""
+
+    ok: bool
+    kind: str | None = None
+    reasons: tuple[str, ...] = ()
+    stepped_m: float = 0.0
+
+
+def grasp_reach(
+    robot: Robot, cfg: Config, points_here: Callable[[], np.ndarray], toward: np.ndarray
+) -> GraspReach:
+    """Whether Pick up, standing where ``robot`` stands, reaches a grasp of an object:
+    ``points_here()`` gives its points in the base frame where the robot stands now (as
+    :meth:`PickSkill._grasp_points` does: live views, else the memory's); the same ranked
+    candidates, pre-grasp approach and line in as :class:`PickSkill`, and one step closer
+    (``executor.reach_step_m``, towards ``toward``, world frame) when a candidate failed on
+    reach. Nothing is closed; the arm goes home after each candidate. Raises GraspError
+    when the points give no grasp.
+
+    The long-term draw asks this of task 1's object, so a trial whose object the executor
+    cannot pick is not drawn."""
+    mc = cfg.manipulation
+
+    def here() -> GraspReach:
+        pts = points_here()
+        opening = robot.description.gripper_width_m
+        cands = rank_grasps(feasible_grasps(pts, opening, mc), robot.tcp_pose(), mc)
+        home = robot.arm_joints()
+        reasons: list[str] = []
+        for cand in cands:
+            res, pre, refused = approach_pregrasp(robot, cfg, cand.tcp_to_base, cand.kind)
+            reasons += refused
+            if res.ok:
+                line = robot.move_arm_line(cand.tcp_to_base)
+                if line.ok:
+                    robot.move_arm_joints(home)
+                    return GraspReach(True, cand.kind, tuple(reasons))
+                reasons.append(f"{cand.kind} grasp: {line.reason}")
+                robot.move_arm_line(pre)
+            robot.move_arm_joints(home)
+        return GraspReach(False, None, tuple(reasons))
+
+    first = here()
+    step = cfg.executor.reach_step_m
+    if first.ok or step <= 0 or not _any_out_of_reach("; ".join(first.reasons)):
+        return first
+    moved = step_towards(robot, cfg, np.asarray(toward, dtype=np.float64), step)
+    again = here()
+    return GraspReach(again.ok, again.kind, first.reasons + again.reasons, moved)
 
 
 def _horizontal(v: np.ndarray) -> np.ndarray:

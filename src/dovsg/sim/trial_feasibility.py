@@ -10,6 +10,7 @@ motions, no mapping); used by the executable draw of :mod:`dovsg.sim.trials`.
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -245,9 +246,10 @@ def why_not_doable(
         return None if points is None else points(i.gt_id)
 
     sa = reach.stance(world, cfg, start[:2], a, pts(a))
-    if sa is not None and not arm_reaches(world, cfg, sa, a):
-        # task 1's object too (a glasses case on a 0.9 m cabinet top, named by its support,
-        # had no top-down pre-grasp the arm could take: every method failed its Pick up)
+    if sa is not None and not arm_reaches(world, cfg, sa, a, pts(a)):
+        # task 1's object too, grasped on the map's points as the executor grasps it (a
+        # glasses case on a 0.9 m cabinet top, named by its support, passed on its true box
+        # but had no pre-grasp the arm could take from its map points: every method failed)
         return "no grasp of task 1's object reachable from its stance"
     sb = None if sa is None else reach.stance(world, cfg, sa[:2], b, pts(b))
     sx = None if sb is None else reach.stance(world, cfg, sb[:2], x)  # x moved: its true box
@@ -294,51 +296,80 @@ def in_image(camera_to_world: Any, intr: Any, lo: Any, hi: Any) -> bool:
 
 
 def arm_reaches(
-    world: SimWorld, cfg: Config, stance: tuple[float, float, float], inst: Instance
+    world: SimWorld,
+    cfg: Config,
+    stance: tuple[float, float, float],
+    inst: Instance,
+    points: Any = None,
 ) -> bool:
-    """Whether the arm, with the base at ``stance``, reaches a pre-grasp and the grasp of one
-    of the heuristic grasps of ``inst``'s true box (the executor's motions: pre-grasp, from
-    above when the swing hits a neighbour, then the line in; nothing is closed or moved)."""
-    from dovsg.manipulation import GraspError, feasible_grasps, rank_grasps
+    """Whether the arm, with the base at ``stance``, reaches a pre-grasp and the grasp of
+    ``inst`` as the executor's Pick up plans them (:func:`dovsg.robot.skill_pick.grasp_reach`:
+    every ranked candidate, the pre-grasp and its half, from above when the swing hits a
+    neighbour, the line in, one step closer when a candidate failed on reach; nothing is
+    closed), on the points the long-term executor grasps (``run_task(live_grasp=True)``):
+    the live views' points of the object (the robot looks; oracle masks of its label near
+    the centroid of ``points``), else ``points``.
+
+    ``points`` (world frame) are the map object's (task 1's object, as the executor grounds
+    it); without them points of ``inst``'s true box stand in (the modified object: the map
+    has it where it was). No grasp of the live or map points fails the pick too; a true box
+    the heuristic cannot grasp passes (the pick will tell)."""
+    from dovsg.manipulation import GraspError
     from dovsg.robot.protocol import RobotError
+    from dovsg.robot.skill_pick import grasp_reach
     from dovsg.sim.sim_robot import SimRobot
 
     try:
         robot = SimRobot(world, cfg=cfg, start=stance)
     except RobotError:
         return False  # the stance the map's grid allows collides in the true world
-    mc = cfg.manipulation
+    mapped = points is not None and len(points) > 0
     try:
-        lo, hi = world.aabb(inst)
-        axes = [np.linspace(lo[i], hi[i], 6) for i in range(3)]
-        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        inv = np.linalg.inv(robot.true_base_pose())
-        pts = pts @ inv[:3, :3].T + inv[:3, 3]
-        try:
-            cands = rank_grasps(
-                feasible_grasps(pts, robot.description.gripper_width_m, mc), robot.tcp_pose(), mc
-            )
-        except GraspError:
-            return True  # the box stands for the object poorly here: the pick will tell
-        home = robot.arm_joints()
-        up = cfg.executor.approach_above_m
-        for cand in cands[:4]:
-            grasp = cand.tcp_to_base
-            for back in (mc.pregrasp_m, mc.pregrasp_m / 2):
-                pre = grasp.copy()
-                pre[:3, 3] -= back * grasp[:3, 2]
-                res = robot.move_arm_pose(pre)
-                if not res.ok and res.collision is not None:
-                    above = pre.copy()
-                    above[2, 3] += up
-                    res = robot.move_arm_pose(above)
-                    if res.ok:
-                        res = robot.move_arm_line(pre)
-                if res.ok:
-                    break
-            if res.ok and robot.move_arm_line(grasp).ok:
-                return True
-            robot.move_arm_joints(home)
-        return False
+        with tempfile.TemporaryDirectory(prefix="dovsg-arm-") as work:
+            if mapped:
+                pts = np.asarray(points, dtype=np.float64)
+            else:
+                lo, hi = world.aabb(inst)
+                axes = [np.linspace(lo[i], hi[i], 6) for i in range(3)]
+                pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+            here = _ExecutorPoints(robot, cfg, inst.label, pts, Path(work))
+            try:
+                return grasp_reach(robot, cfg, here, pts.mean(axis=0)).ok
+            except GraspError:
+                # no grasp of what the executor would grasp; a true box the heuristic
+                # cannot grasp stands for the object poorly (the pick will tell)
+                return not (mapped or here.seen_live)
     finally:
         robot.remove()
+
+
+def _to_base(robot: Any, pts: np.ndarray) -> np.ndarray:
+    inv = np.linalg.inv(robot.base_pose())
+    return np.asarray(pts @ inv[:3, :3].T + inv[:3, 3], dtype=np.float64)
+
+
+_ENCODERS: dict[str, Any] = {}
+
+
+class _ExecutorPoints:
+    """The points Pick up grasps (:meth:`dovsg.robot.skill_pick.PickSkill._grasp_points`):
+    live perception's when it finds the object (masks of its label near the centroid of
+    ``pts``), else ``pts`` (the map's, or the true box's); in the base frame where the robot
+    stands when called. ``seen_live``: the last call's came from the live views."""
+
+    def __init__(self, robot: Any, cfg: Config, label: str, pts: np.ndarray, work: Path) -> None:
+        from dovsg.perception.text import build_text_encoder
+        from dovsg.planning.grounding import Grounded
+        from dovsg.robot.live_perception import LivePerception
+
+        key = cfg.perception.text_encoder  # the model loads once per process
+        if key not in _ENCODERS:
+            _ENCODERS[key] = build_text_encoder(cfg.perception)
+        self.robot, self.pts, self.seen_live = robot, pts, False
+        self.live = LivePerception(robot, cfg, _ENCODERS[key], work)
+        self.target = Grounded(label, "map", label, 1.0, pts, pts.mean(axis=0))
+
+    def __call__(self) -> np.ndarray:
+        got, _ = self.live.target_points(self.target)
+        self.seen_live = got is not None
+        return _to_base(self.robot, self.pts) if got is None else np.asarray(got, np.float64)
