@@ -342,7 +342,7 @@ def _describe(
     }
 
 
-DRAW_VERSION = 6  # bump when the executable draw's checks change: cached failures expire
+DRAW_VERSION = 7  # bump when the executable draw's checks change: cached failures expire
 FAILED_DRAWS = "failed-draws.json"
 
 
