@@ -21,9 +21,10 @@ def test_numpy_and_scipy_components_pick_the_same_cluster(
     for _ in range(25):
         # a few blobs on the grid, two of them the same shape (a tie on "largest")
         blob = np.unique(rng.integers(0, 6, size=(int(rng.integers(20, 80)), 3)), axis=0)
-        parts = [blob, blob + [40, 0, 0]]
+        parts = [blob, blob + np.array([40, 0, 0])]
         parts += [
-            np.unique(rng.integers(0, 8, (int(rng.integers(5, 120)), 3)), axis=0) + [0, 30 * k, 0]
+            np.unique(rng.integers(0, 8, (int(rng.integers(5, 120)), 3)), axis=0)
+            + np.array([0, 30 * k, 0])
             for k in range(1, 4)
         ]
         ijk = np.unique(np.concatenate(parts), axis=0)
@@ -40,7 +41,7 @@ def test_numpy_and_scipy_components_pick_the_same_cluster(
 
 def test_ties_go_to_the_cluster_with_the_lowest_point() -> None:
     blob = np.array([[0, 0, 0], [0, 0, 1], [0, 1, 0], [1, 0, 0]])
-    ijk = np.concatenate([blob + [10, 0, 0], blob])  # the far copy comes first
+    ijk = np.concatenate([blob + np.array([10, 0, 0]), blob])  # the far copy comes first
     pairs, near = _pairs(ijk, 1.0)
     keep = _largest_from_pairs(ijk.shape[0], pairs, 2, near)
     np.testing.assert_array_equal(keep, [True] * 4 + [False] * 4)
