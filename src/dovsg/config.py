@@ -603,6 +603,21 @@ class ChangeConfig:
         "a new object this close to the box of a same-kind object that lost part of its voxels "
         "is its moved part (an opened drawer's front was reported appeared beside it)",
     )
+    front_pull_window_m: float = param(
+        0.03,
+        "ours: bench changes",
+        "a drawer's pull is measured where its old front, slid along its normal, lies on the "
+        "new voxels much more than this far before or after (the inside seen from above "
+        "overlaps the slid plate over a broad range of steps)",
+    )
+    front_pull_peak_ratio: float = param(
+        2.0,
+        "ours: bench changes",
+        "... at least this many times more (fronts seen again: 5-14x; drawer insides: 1.0-1.4x)",
+    )
+    front_pull_min_hits: int = param(
+        20, "ours", "... and on at least this many voxels of the new front"
+    )
     reloc_min_icp_fitness: float = param(
         0.12,
         "ours: bench changes",

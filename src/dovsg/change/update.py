@@ -371,7 +371,7 @@ def plan_update(
     upd = update_objects(
         objects, posed, perceivers, cfg, held=list(held.values()), keyframes=stored_views
     )
-    upd.changes = carry_parts(upd.changes, upd.objects, objects, graph)
+    upd.changes = carry_parts(upd.changes, upd.objects, objects, graph, cfg=cfg.change)
     rigid = coherent_motion(_independent_moves(upd.changes, graph), cfg.change)
     if rigid is not None:
         reloc = reloc_summary(summaries)

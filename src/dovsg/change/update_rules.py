@@ -410,6 +410,51 @@ def absorb_resighted(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
     return True
 
 
+def front_pull(
+    old: MapObject,
+    new: MapObject,
+    owner_centre: NDArray[np.float64] | None,
+    reach_m: float,
+    cfg: ChangeConfig,
+) -> NDArray[np.float64] | None:
+    """The translation of a drawer pulled out, measured on its front (ours), or None.
+
+    A closed drawer is mapped as its front: a plate whose normal is the horizontal minor axis
+    of its old voxels. Pulled out, it slides along that normal away from its cabinet
+    (``owner_centre``). Slid step by step, the old plate lies on the new voxels at one step
+    when the views saw the front again, a sharp peak of the overlap; the drawer's inside seen
+    from above overlaps it over a broad range of steps, and the centroid shift mixes the pull
+    with what the views saw (a handle carried by it went 17 cm sideways along the front, or
+    into the cabinet). None when the old voxels are not a plate, the side is unclear, or no
+    step makes a peak (``front_pull_*``).
+    """
+    size = old.voxels.size
+    if owner_centre is None or not len(old.voxels) or not len(new.voxels):
+        return None
+    centres = old.voxels.centres()
+    mean = centres.mean(axis=0)
+    xy = centres[:, :2] - mean[:2]
+    vals, vecs = np.linalg.eigh(xy.T @ xy)
+    if vals[0] > 0.25 * vals[1]:
+        return None  # not a plate: no normal to slide along
+    normal = np.array([vecs[0, 0], vecs[1, 0], 0.0])
+    side = float((mean - owner_centre) @ normal)
+    if abs(side) < 2 * size:
+        return None
+    normal = normal if side > 0 else -normal
+    target = np.sort(new.voxels.keys)
+    steps = np.arange(0.0, reach_m + size / 2, size)
+    hits = np.array(
+        [int(np.isin(point_keys(centres + t * normal, size), target).sum()) for t in steps]
+    )
+    k = 1 + int(np.argmax(hits[1:]))
+    w = max(1, round(cfg.front_pull_window_m / size))
+    around = max(int(hits[max(k - w, 0)]), int(hits[k + w]) if k + w < len(hits) else 0)
+    if hits[k] < cfg.front_pull_min_hits or hits[k] < cfg.front_pull_peak_ratio * around:
+        return None
+    return np.asarray(steps[k] * normal, dtype=np.float64)
+
+
 def opening_shift(
     old: MapObject, new: MapObject, shift: NDArray[np.float64], reach_m: float
 ) -> NDArray[np.float64]:
@@ -456,20 +501,30 @@ def carry_parts(
     old: ObjectMap,
     graph: SceneGraph,
     reach_m: float = 0.8,
+    cfg: ChangeConfig | None = None,
 ) -> list[Change]:
     """Parts of a moved owner move with it (ours: a drawer's handle).
 
     The handle's old voxels are seen through when the drawer opens (reported removed), or
     hidden behind the drawer's front pulled towards the camera (no change at all); it is too
     small to be re-detected reliably. It keeps its id and follows the owner's opening
-    translation (:func:`opening_shift`). A part that stayed in the map unchanged, or only lost
+    translation: its pull measured on its front (:func:`front_pull`), else
+    :func:`opening_shift`. A part that stayed in the map unchanged, or only lost
     some voxels (a handle 25 % seen through, too few to delete it), is carried only when its
     owner is itself a part (a drawer or a door carries its handle; a large object "moved" by a
     pose error does not drag its doors along).
     """
+    cfg = cfg or ChangeConfig()
     moved = {c.object: c for c in changes if c.kind == MOVED}
     reported = {c.object for c in changes}
     shifts: dict[str, NDArray[np.float64]] = {}
+
+    def owner_centre(part: str) -> NDArray[np.float64] | None:
+        edge = graph.edges.get(part)
+        owner = old.objects.get(edge.parent) if edge is not None else None
+        if owner is None or not len(owner.voxels):
+            return None
+        return np.asarray(owner.voxels.centres().mean(axis=0), dtype=np.float64)
 
     def owner_shift(owner: Change) -> NDArray[np.float64] | None:
         if owner.old_centroid is None or owner.new_centroid is None:
@@ -478,7 +533,8 @@ def carry_parts(
             shift = np.subtract(owner.new_centroid, owner.old_centroid).astype(np.float64)
             a, b = old.objects.get(owner.object), objects.objects.get(owner.object)
             if a is not None and b is not None and a.is_part:
-                shift = opening_shift(a, b, shift, reach_m)
+                pull = front_pull(a, b, owner_centre(a.id), reach_m, cfg)
+                shift = pull if pull is not None else opening_shift(a, b, shift, reach_m)
             shifts[owner.object] = shift
         return shifts[owner.object]
 
