@@ -201,3 +201,69 @@ def test_map_object_of_a_changed_instance_the_stop_never_saw_is_matched_by_its_s
     # an instance that left the scene keeps no voxels: nothing is matched to it
     left = _graph({"cab": ("floor", ON), "drawer": ("cab", BL)})
     assert "handle" not in sga_truth(scan, new, changed, left.object_ids())[0]
+
+
+def test_an_unseen_slid_handle_is_matched_where_its_drawer_took_it() -> None:
+    from types import SimpleNamespace
+    from typing import Any
+
+    import numpy as np
+
+    from dovsg.eval.local_sga import score_trial, slid_translations
+    from dovsg.geometry.voxels import VoxelSet
+
+    BL = Relation.BELONG
+
+    def box(x: float, y: float, z: float, n: int = 5) -> VoxelSet:
+        g = np.stack(np.meshgrid(*[np.arange(0, n * 0.02, 0.02)] * 3), -1).reshape(-1, 3)
+        return VoxelSet.from_points(g + np.array([x, y, z]), size=0.02)
+
+    def graph(dy: float, turned: bool = False) -> SceneGraph:
+        """The truth with the drawer and its handle pulled ``dy`` along y (boxes as the
+        simulator writes them); ``turned``: the handle's box changed shape."""
+        g = _graph({"cab": ("floor", ON), "drawer": ("cab", BL), "handle": ("drawer", BL)})
+        for name, (x, y, z, n) in {
+            "cab": (0.0, 0.0, 0.0, 10),
+            "drawer": (0.0, -0.1 + dy, 0.0, 5),
+            "handle": (0.0, -0.2 + dy, 0.0, 5),
+        }.items():
+            lo = (x, y, z)
+            hi = (
+                x + n * 0.02,
+                y + n * 0.02 + (0.05 if turned and name == "handle" else 0),
+                z + n * 0.02,
+            )
+            g.nodes[name] = Node(name, name, bbox_min=lo, bbox_max=hi)
+        return g
+
+    scan = {"cab": box(0.0, 0.0, 0.0, 10), "drawer": box(0.0, -0.1, 0.0), "handle": box(0, -0.2, 0)}
+    new = {"drawer": box(0.0, -0.5, 0.0)}  # the stop saw the drawer, not its handle
+    before, after = graph(0.0), graph(-0.4)
+    changed = ["drawer", "handle"]
+    slid = slid_translations(before, after, changed)
+    np.testing.assert_allclose(slid["handle"], (0.0, -0.4, 0.0), atol=1e-9)
+    assert "handle" not in slid_translations(before, graph(-0.4, turned=True), changed)
+    pred = _graph({"o1": ("floor", ON), "o2": ("o1", BL), "o3": ("o2", BL)})
+    carried = [
+        SimpleNamespace(id="o1", voxels=scan["cab"]),
+        SimpleNamespace(id="o2", voxels=new["drawer"]),
+        SimpleNamespace(id="o3", voxels=box(0.0, -0.6, 0.0)),
+    ]
+    ghost = [*carried[:2], SimpleNamespace(id="o3", voxels=scan["handle"])]
+
+    def score(objects: list[SimpleNamespace], truth_after: SceneGraph) -> Any:
+        return score_trial(
+            pred, objects, scan, new, before, truth_after, changed, True, neighbour_weight=0.25
+        )
+
+    # the handle carried with its drawer is right; before, its scan voxels stayed at the closed
+    # drawer's place, so it matched nothing there and its edge was a wrong edge on the drawer
+    right = score(carried, after)
+    assert (right.score, right.errors, right.unobserved) == (1, [], [])
+    # the one left where the drawer was closed stands for nothing now: a wrong edge
+    left = score(ghost, after)
+    assert left.score == 0 and left.errors[0]["object"] == "o3"
+    assert left.errors[0]["why"] == "child of a focus object"
+    # a turned handle keeps its scan voxels in place (no translation stands for a turn)
+    turned = graph(-0.4, turned=True)
+    assert score(ghost, turned).score == 1

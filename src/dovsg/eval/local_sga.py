@@ -26,7 +26,13 @@ scan voxels *for matching only*: the map still holds it where it was last seen (
 handle whose new place faces away from the camera) with its kept edge, and without those voxels
 that map object matches nothing, so its edge counted as a wrong edge on its owner, an edge whose
 child the ground truth could not name. It stays out of ``observed``, so a map that no longer
-holds it is not judged on it.
+holds it is not judged on it. When the instance slid (its true box kept its size between the
+graphs: a drawer and its handle pulled out), those scan voxels are moved by its true
+translation first (:func:`slid_translations`): the handle is where its drawer took it, so a
+map that carried it there matches it, and one that left it at the closed drawer's place holds
+a ghost that matches nothing, as it should. (Before, the voxels stayed where they were, which
+rewarded the ghost and failed the carried handle.) A turned instance (a door) keeps them in
+place.
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.graph.scene_graph import SceneGraph
@@ -123,25 +131,51 @@ def local_sga(
     return SgaTrial(0 if errors else 1, sorted(focus), errors, unobserved)
 
 
+def slid_translations(
+    before: SceneGraph, after: SceneGraph, names: Iterable[str], tolerance_m: float = 0.01
+) -> dict[str, tuple[float, float, float]]:
+    """The true translation of each named instance whose box kept its size (within
+    ``tolerance_m`` per axis) between the graphs: it slid. A turned one's box changes shape
+    and has none; so has one without boxes in both graphs."""
+    out: dict[str, tuple[float, float, float]] = {}
+    for name in names:
+        a, b = before.nodes.get(name), after.nodes.get(name)
+        if a is None or b is None or None in (a.bbox_min, a.bbox_max, b.bbox_min, b.bbox_max):
+            continue
+        lo_a, hi_a = np.asarray(a.bbox_min, float), np.asarray(a.bbox_max, float)
+        lo_b, hi_b = np.asarray(b.bbox_min, float), np.asarray(b.bbox_max, float)
+        if np.all(np.abs((hi_b - lo_b) - (hi_a - lo_a)) <= tolerance_m):
+            t = (lo_b + hi_b - lo_a - hi_a) / 2
+            out[name] = (float(t[0]), float(t[1]), float(t[2]))
+    return out
+
+
 def sga_truth(
     scan_truth: Mapping[str, VoxelSet],
     new_truth: Mapping[str, VoxelSet],
     changed: Iterable[str],
     present: Iterable[str] = (),
+    slid: Mapping[str, tuple[float, float, float]] | None = None,
 ) -> tuple[dict[str, VoxelSet], set[str]]:
     """(voxels to match map objects against, instances the new observation saw).
 
     Unchanged instances keep their scan voxels, changed ones have what the stop's views saw
     (``new_truth``). A changed instance in ``present`` (still in the scene) with no new voxels
-    keeps its scan voxels for matching but is not observed (see the module docstring)."""
+    keeps its scan voxels for matching, moved by its translation in ``slid`` when it has one,
+    but is not observed (see the module docstring)."""
     moved = {str(c) for c in changed}
     truth = {n: v for n, v in scan_truth.items() if n not in moved}
     for name, vs in new_truth.items():
         truth[name] = vs if name not in truth else truth[name].union(vs)
     observed = {n for n, v in truth.items() if len(v)}
+    slid = slid or {}
     for name in (moved & set(present)) - observed:
         if name in scan_truth and len(scan_truth[name]):
             truth[name] = scan_truth[name]
+            if name in slid:
+                move = np.eye(4)
+                move[:3, 3] = slid[name]
+                truth[name] = scan_truth[name].transformed(move)
     return truth, observed
 
 
@@ -163,7 +197,8 @@ def score_trial(
     from dovsg.eval.change_detection import match_objects
 
     changed = [str(c) for c in changed]
-    truth, observed = sga_truth(scan_truth, new_truth, changed, after.object_ids())
+    slid = slid_translations(before, after, changed)
+    truth, observed = sga_truth(scan_truth, new_truth, changed, after.object_ids(), slid)
     match = match_objects(
         objects,  # type: ignore[arg-type]
         truth,
@@ -178,4 +213,12 @@ def sga_summary(trials: Iterable[SgaTrial]) -> dict[str, Any]:
     return {"sga": sum(x.score for x in t) / len(t) if t else None, "trials": len(t)}
 
 
-__all__ = ["SgaTrial", "focus_objects", "local_sga", "score_trial", "sga_summary", "sga_truth"]
+__all__ = [
+    "SgaTrial",
+    "focus_objects",
+    "local_sga",
+    "score_trial",
+    "sga_summary",
+    "sga_truth",
+    "slid_translations",
+]
