@@ -618,6 +618,20 @@ class ChangeConfig:
     front_pull_min_hits: int = param(
         20, "ours", "... and on at least this many voxels of the new front"
     )
+    furniture_piece_share: float = param(
+        0.75,
+        "ours: bench changes",
+        "a new object this much within reach (duplicate_radius_vox) of a stored part or piece "
+        "of furniture's voxels may be a piece of it seen under a confused name (pieces: 0.8-1.0; "
+        "a pen, a phone lying in a drawer: 0.81-1.0, told apart by their names below)",
+    )
+    furniture_piece_text_min: float = param(
+        0.58,
+        "ours: bench changes",
+        "... when the two labels' text cosine is at least this (cabinet / drawer 0.59, chest of "
+        "drawers / dresser 0.59, door handle / handle 0.70; pen, phone, cup in a drawer "
+        "0.26-0.43; the highest object / furniture pair of the catalogue, book / bookshelf, 0.56)",
+    )
     reloc_min_icp_fitness: float = param(
         0.12,
         "ours: bench changes",

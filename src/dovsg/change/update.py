@@ -65,6 +65,7 @@ from dovsg.change.update_rules import (
     carry_parts,
     drop_old_place,
     fold_fragments,
+    fold_furniture_pieces,
     join_partly_moved,
     keep_measured_in_place,
     merge_new_duplicates,
@@ -247,6 +248,8 @@ def update_objects(
     rename(new_map, renames)
     # pieces of a re-identified object under another label (a banana's tip called plantain)
     folded = set(fold_fragments(new_map, created, set(renames.values()), cfg))
+    # pieces of stored furniture under a confused name (a drawer's inside called cabinet)
+    folded |= set(fold_furniture_pieces(new_map, created, set(objects.ids()), cfg))
     created = [c for c in created if c not in folded]
     # a held object enters the comparison only when the views found it again (placed): one
     # still in the gripper is not gone from the room, and each update while it was carried

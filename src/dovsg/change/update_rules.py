@@ -187,6 +187,51 @@ def fold_fragments(
     return folded
 
 
+def fold_furniture_pieces(
+    new_map: ObjectMap, created: Sequence[str], stored: set[str], cfg: Config
+) -> list[str]:
+    """Fold new objects lying on a stored part or piece of furniture under a name like its own
+    into it (ours); returns the folded ids.
+
+    A detector sometimes names a piece of a drawer "cabinet" or "drawer front", a dresser's side
+    "chest of drawers", a handle "door handle": fusion keeps that piece apart from the object,
+    and it was reported ``appeared`` (11 of 33 false changes). A new object with
+    ``furniture_piece_share`` of its voxels within ``duplicate_radius_vox`` of such an object's
+    (larger) voxels and a label whose text cosine with the object's is at least
+    ``furniture_piece_text_min`` is that object. What lies in a drawer (a pen, a phone, a cup)
+    is as close to its voxels but named unlike it, and stays apart.
+    """
+    c = cfg.change
+    furniture = set(cfg.perception.large_classes)
+    into: dict[str, str] = {}
+    for cid in created:
+        if cid not in new_map or cid in stored:
+            continue
+        new = new_map[cid]
+        if not len(new.voxels):
+            continue
+        best, best_share = None, c.furniture_piece_share
+        for other in new_map:
+            if (
+                other.id not in stored
+                or not (other.is_part or other.label in furniture)
+                or len(other.voxels) <= len(new.voxels)
+            ):
+                continue
+            text = feature_cosine(new.text_feature, other.text_feature)
+            if text is None or text < c.furniture_piece_text_min:
+                continue
+            share = _share_on(new, other, c.duplicate_radius_vox)
+            if share >= best_share:
+                best, best_share = other, share
+        if best is not None:
+            into[cid] = best.id
+    # decided on the objects as they were: folding a piece merges its features into the object
+    for cid, oid in into.items():
+        absorb(new_map[oid], new_map.remove(cid))
+    return list(into)
+
+
 def join_partly_moved(
     new_map: ObjectMap,
     old: ObjectMap,
