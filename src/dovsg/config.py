@@ -297,11 +297,13 @@ class MappingConfig:
         0, "ours", "drop mask pixels this close to a silhouette; off: cost small objects IoU (sim)"
     )
     lift_depth_max_m: float = param(
-        3.5,
+        0.0,
         "ours: bench changes (office)",
-        "masks are lifted up to this depth (scan.depth_max_m when that is larger): the scan's "
-        "2 m left a bottle and a can the scan saw 2-3.4 m away in most views unmapped, and the "
-        "update lifts its views to change.lift_depth_max_m = 3.5 m anyway; 0 = the scan's",
+        "masks are lifted up to this depth (scan.depth_max_m when that is larger; 0 = the "
+        "scan's 2 m). 3.5 maps the office's bottle and can, seen 2-3.4 m away in most scan views "
+        "(office positional SCDA 46 -> 69 %, false changes 0.23 -> 0.13 per update, bench "
+        "mapping precision 0.962 -> 0.978), but the demo's executable draw then picks a trial "
+        "whose pick fails (arm hits a cup): off by default until that is checked",
     )
 
 
