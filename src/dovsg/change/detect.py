@@ -26,7 +26,9 @@ FOUND = "found"
 """Not a scene change: an object first mapped now in a place no stored view had seen."""
 
 
-def _cos(a: NDArray[np.float32] | None, b: NDArray[np.float32] | None) -> float | None:
+def feature_cosine(a: NDArray[np.float32] | None, b: NDArray[np.float32] | None) -> float | None:
+    """Cosine of two feature vectors; None when either is missing, empty or zero, or the two
+    come from different encoders (shapes differ): no evidence, not a disagreement."""
     if a is None or b is None or a.shape != b.shape:
         return None
     na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
@@ -62,10 +64,10 @@ def same_kind(old: MapObject, new: MapObject, cfg: ChangeConfig) -> float | None
     if old.is_part != new.is_part:
         return None
     if old.label != new.label:
-        t = _cos(old.text_feature, new.text_feature)
+        t = feature_cosine(old.text_feature, new.text_feature)
         if t is None or t < cfg.reid_text_min:
             return None
-    v = _cos(old.visual_feature, new.visual_feature)
+    v = feature_cosine(old.visual_feature, new.visual_feature)
     if v is None:
         return 0.0 if old.label == new.label else None
     if v >= cfg.reid_visual_min:

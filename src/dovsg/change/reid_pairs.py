@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dovsg.change.detect import _cos as feature_cosine
+from dovsg.change.detect import feature_cosine
 from dovsg.change.removal import (
     RemovalOutcome,
 )

@@ -15,9 +15,9 @@ from dovsg.change.detect import (
     MOVED,
     REMOVED,
     Change,
+    feature_cosine,
     same_kind,
 )
-from dovsg.change.detect import _cos as feature_cosine
 from dovsg.change.removal import (
     RemovalOutcome,
     RemovalThresholds,
