@@ -302,8 +302,9 @@ class MappingConfig:
         "masks are lifted up to this depth (scan.depth_max_m when that is larger; 0 = the "
         "scan's 2 m). 3.5 maps the office's bottle and can, seen 2-3.4 m away in most scan views "
         "(office positional SCDA 46 -> 69 %, false changes 0.23 -> 0.13 per update, bench "
-        "mapping precision 0.962 -> 0.978), but the demo's executable draw then picks a trial "
-        "whose pick fails (arm hits a cup): off by default until that is checked",
+        "mapping precision 0.962 -> 0.978); over all four rooms positional SCDA 71 -> 77 % but "
+        "appearance 88 -> 82 % (kitchen drawers; benchmarks/results/changes-far-views.md), and "
+        "the demo's executable draw finds no trial: off by default until both are understood",
     )
 
 
