@@ -64,3 +64,17 @@ def work_folder(work_dir: Path | None, prefix: str) -> Iterator[Path]:
         return
     with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
         yield Path(tmp)
+
+
+def single_thread_worker() -> None:
+    """Initializer of a benchmark's worker process: one thread each (the workers already share
+    the cores; BLAS and torch would otherwise start one thread per core in every worker)."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is optional
+        pass

@@ -8,7 +8,6 @@ trials are independent. Relocalisation failures count as updates that detected n
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -16,7 +15,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from dovsg.config import Config
-from dovsg.eval.benchio import markdown_table, work_folder
+from dovsg.eval.benchio import markdown_table, single_thread_worker, work_folder
 from dovsg.eval.change_detection import (
     UpdateScore,
     instance_voxels,
@@ -205,17 +204,6 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
     return _Outcome(level, rec, score, first_fit, sum_rank, sga)
 
 
-def _worker_init() -> None:
-    # one thread per worker: the workers already share the cores
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is optional
-        pass
-
-
 def _room_job(
     work: str, room: str, seed: int, scan: tuple[int, int, int, int], cfg_d: Any
 ) -> _Room:
@@ -306,7 +294,7 @@ def run_change_bench(
                 lambda i, r: progress(
                     f"{r.name}: scan and memory ready ({time.perf_counter() - t_all:.0f} s)"
                 ),
-                _worker_init,
+                single_thread_worker,
             )
         jobs = [
             (room, level, k, seed, cfg_d)
@@ -333,7 +321,7 @@ def run_change_bench(
                 report,
             )
         else:
-            outcomes = in_order(_trial_job, jobs, workers, report, _worker_init)
+            outcomes = in_order(_trial_job, jobs, workers, report, single_thread_worker)
         _STATE.clear()
     for out in outcomes:
         per_level[out.level].append(out.score)

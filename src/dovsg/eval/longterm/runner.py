@@ -26,6 +26,7 @@ from typing import Any
 
 from dovsg.config import Config
 from dovsg.errors import DovsgError
+from dovsg.eval.benchio import single_thread_worker
 from dovsg.eval.longterm.methods import LOCALISATION, METHODS
 from dovsg.eval.longterm.trialset import (
     LongtermError,
@@ -39,17 +40,6 @@ from dovsg.eval.longterm.trialset import (
 from dovsg.fsutil import atomic_write_json
 
 Progress = Callable[[str], None]
-
-
-def _worker_init() -> None:
-    # one thread per worker: the workers already share the cores
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is optional
-        pass
 
 
 def _room_job(
@@ -197,7 +187,7 @@ def run_longterm(
     busy_rooms: set[str] = set()
     queue = list(todo)
     ctx = get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=single_thread_worker) as pool:
         preps: dict[Future[dict[str, Any]], tuple[int, str]] = {}
         running: dict[Future[dict[str, Any]], tuple[TrialKey, str]] = {}
         while True:
