@@ -36,6 +36,7 @@ def _log(
         "skills": skill_counts(tasks),
         "longterm": longterm,
         "update_s": kw.get("update_s", []),
+        "update_cpu_s": kw.get("update_cpu_s", []),
         "memory_bytes": kw.get("memory_bytes", 100),
         "scores_after_task1": kw.get("scores"),
     }
@@ -59,12 +60,13 @@ def test_skill_counts_are_successes_over_reached_steps() -> None:
 def test_aggregate_rates_counts_and_never_null_longterm() -> None:
     full = [("nav", True), ("pick", True), ("nav", True), ("place", True)]
     logs = [
-        _log("minor", "dovsg", full, True, update_s=[1.0, 3.0],
+        _log("minor", "dovsg", full, True, update_s=[1.0, 3.0], update_cpu_s=[0.5, 1.5],
              scores={"sga": 1, "scda": {"truth": 2, "detected": 1, "false": 0}}),
         _log("minor", "dovsg", [("nav", True), ("pick", False)], False, k=1, update_s=[2.0],
+             update_cpu_s=[1.0],
              scores={"sga": 0, "scda": {"truth": 1, "detected": 1, "false": 3}}),
         _log("minor", "static", [("nav", False)], False, scores={"sga": 0, "scda": None}),
-        _log("minor", "rebuild", full, True, update_s=[60.0],
+        _log("minor", "rebuild", full, True, update_s=[60.0], update_cpu_s=[19.0],
              scores={"sga": 1, "scda": {"truth": 2, "detected": 2, "false": 5}}),
     ]  # fmt: skip
     agg = aggregate(logs, ["minor", "positional"], ["dovsg", "static", "rebuild"])
@@ -85,6 +87,11 @@ def test_aggregate_rates_counts_and_never_null_longterm() -> None:
     t = targets(agg["levels"], agg["overall"], eff)
     assert t["update_speedup_vs_rebuild"] == pytest.approx(30.0)
     assert t["update_20x_below_rebuild"] is True
+    # CPU seconds are averaged and compared on their own: 19 s / 1 s is under 20x
+    assert eff["dovsg"]["update_cpu_s"] == pytest.approx(1.0)
+    assert eff["static"]["update_cpu_s"] is None
+    assert t["update_speedup_vs_rebuild_cpu"] == pytest.approx(19.0)
+    assert t["update_20x_below_rebuild_cpu"] is False
     assert t["longterm_2x_static_minor"] is True  # 0.5 vs 0.0
     assert t["longterm_overall_above_35pct"] is True
 

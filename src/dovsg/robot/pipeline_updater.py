@@ -117,7 +117,7 @@ class PipelineUpdater:
         from dovsg.change.update import UpdateRefused, update_memory
         from dovsg.navigation.evidence import merge_floor
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         events, self.pending = self.pending or [SkillEvent(ARRIVED)], []
         info: dict[str, Any] = {"event": events[-1].kind, "observation": observation.folder.name}
         if len(events) > 1:
@@ -152,6 +152,7 @@ class PipelineUpdater:
                     k: upd.report["relocalisation"].get(k) for k in ("ok", "fitness", "rmse")
                 },
                 "seconds": round(time.perf_counter() - t0, 3),
+                "cpu_s": round(time.process_time() - c0, 3),  # not inflated by machine load
             }
         )
         self.history.append(info)

@@ -240,6 +240,11 @@ def run_episode(
         if method == "dovsg"
         else ([log["rebuild"]["update_s"]] if method == "rebuild" else [])
     )
+    log["update_cpu_s"] = (
+        [u["cpu_s"] for u in updates if u.get("applied") and "cpu_s" in u]
+        if method == "dovsg"
+        else ([log["rebuild"]["update_cpu_s"]] if method == "rebuild" else [])
+    )
     log["memory_bytes"] = memory_bytes(end_objects, end_graph)
     log["objects_end"] = len(end_objects)
     log["wall_s"] = round(time.perf_counter() - t_all, 2)

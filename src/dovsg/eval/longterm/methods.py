@@ -143,20 +143,22 @@ def rebuild_memory(
     trial_seed = json.loads((trial_dir / "trial.json").read_text(encoding="utf-8"))["seed"]
     if done.is_file():
         info: dict[str, Any] = json.loads(done.read_text(encoding="utf-8"))
-        if info.get("trial_seed") == trial_seed:  # the rebuild of this very trial draw
+        # the rebuild of this very trial draw, timed in wall and CPU seconds
+        if info.get("trial_seed") == trial_seed and "update_cpu_s" in info:
             return info
     if out.exists():
         shutil.rmtree(out)  # a killed rebuild
     scan_dir = out / "scan"
     scan_s = scan_world(trial_dir / "change" / "world.json", room_run, scan_dir, cfg)
     reader = open_dataset(scan_dir)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     _, summary = init_memory(
         reader, out / "memory", cfg, "oracle", list(range(0, len(reader), map_stride))
     )
     info = {
         "scan_s": round(scan_s, 3),
         "update_s": round(time.perf_counter() - t0, 3),
+        "update_cpu_s": round(time.process_time() - c0, 3),
         "objects": summary["objects"],
         "frames": summary["frames"],
         "trial_seed": trial_seed,

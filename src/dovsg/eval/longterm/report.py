@@ -32,7 +32,8 @@ def targets(
     levels_out: dict[str, Any], overall: dict[str, Any], eff: dict[str, Any]
 ) -> dict[str, Any]:
     """The issue's targets: dovsg long-term >= 2x static per level and > 35 % overall; dovsg
-    update time >= 20x below rebuild."""
+    update time >= 20x below rebuild, in wall seconds and in CPU seconds (which the load of
+    the other workers does not inflate)."""
     out: dict[str, Any] = {}
     for lv, per in levels_out.items():
         d = per.get("dovsg", {}).get("longterm")
@@ -46,6 +47,10 @@ def targets(
     ru = eff.get("rebuild", {}).get("update_s")
     out["update_speedup_vs_rebuild"] = None if not du or ru is None else ru / du
     out["update_20x_below_rebuild"] = None if not du or ru is None else bool(ru >= 20 * du)
+    dc = eff.get("dovsg", {}).get("update_cpu_s")
+    rc = eff.get("rebuild", {}).get("update_cpu_s")
+    out["update_speedup_vs_rebuild_cpu"] = None if not dc or rc is None else rc / dc
+    out["update_20x_below_rebuild_cpu"] = None if not dc or rc is None else bool(rc >= 20 * dc)
     return out
 
 
@@ -126,6 +131,7 @@ def markdown(doc: dict[str, Any], methods: Sequence[str]) -> str:
             doc["efficiency"][m]["memory_bytes"],
             doc["efficiency"][m]["update_s"],
             doc["efficiency"][m]["update_s_per_trial"],
+            doc["efficiency"][m].get("update_cpu_s"),
             doc["efficiency"][m]["updates"],
         ]
         for m in methods
@@ -138,6 +144,7 @@ def markdown(doc: dict[str, Any], methods: Sequence[str]) -> str:
                 "memory_bytes",
                 "update_s (mean per update)",
                 "update s per trial",
+                "update CPU s (mean per update)",
                 "updates",
             ],
             eff_rows,

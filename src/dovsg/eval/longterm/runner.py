@@ -114,6 +114,7 @@ def failed_log(key: TrialKey, method: str) -> dict[str, Any]:
         "skills": {"nav": [0, 0], "pick": [0, 0], "place": [0, 0]},
         "longterm": False,
         "update_s": [],
+        "update_cpu_s": [],
         "memory_bytes": 0,
         "scores_after_task1": None,
     }

@@ -196,16 +196,20 @@ def aggregate(
 def efficiency(logs: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict[str, Any]:
     """Per method: mean map bytes at the end of an episode, mean seconds per memory update
     (dovsg: one local update per observation; rebuild: one full re-map per trial; static:
-    null, it never updates), and how many updates that mean is over."""
+    null, it never updates), in wall and in CPU seconds, and how many updates that mean is
+    over. Wall time grows with the load the other workers put on the machine, CPU time
+    does not: the ratio of CPU times is the one that reproduces from run to run."""
     out: dict[str, Any] = {}
     for m in methods:
         mine = [g for g in logs if g["method"] == m]
         ups = [s for g in mine for s in g.get("update_s", [])]
+        cpu = [s for g in mine for s in g.get("update_cpu_s", [])]
         per_trial = [sum(g.get("update_s", [])) for g in mine]
         out[m] = {
             "memory_bytes": int(np.mean([g["memory_bytes"] for g in mine])) if mine else None,
             "update_s": float(np.mean(ups)) if ups else None,
             "update_s_per_trial": float(np.mean(per_trial)) if mine and ups else None,
+            "update_cpu_s": float(np.mean(cpu)) if cpu else None,
             "updates": len(ups),
             "episodes": len(mine),
         }

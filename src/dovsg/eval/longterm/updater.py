@@ -80,7 +80,7 @@ class LocalUpdater:
         from dovsg.change.update import UpdateRefused, plan_update
         from dovsg.robot.memory_link import Memory, MemoryUpdate
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         info: dict[str, Any] = {"observation": observation.folder.name, **self._held_all()}
         s = self.state
         obs = read_observations(observation.folder, self.cfg, "oracle")
@@ -112,6 +112,9 @@ class LocalUpdater:
                 **report_digest(plan.report),
                 "parts_s": {k: round(v, 3) for k, v in plan.seconds.items()},
                 "seconds": round(time.perf_counter() - t0, 3),
+                # this process's CPU time: unlike wall time, it does not grow with the load
+                # that the benchmark's other workers put on the machine
+                "cpu_s": round(time.process_time() - c0, 3),
             }
         )
         self.history.append(info)
