@@ -79,6 +79,16 @@ def _box_corners(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np
     return np.where(bits, hi[..., None, :], lo[..., None, :])
 
 
+def _camera_depth_range(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], view: RGBDFrame
+) -> tuple[float, float]:
+    """Lowest and highest camera depth of the box [lo, hi], padded far beyond rounding."""
+    assert view.pose is not None
+    w2c = invert(np.asarray(view.pose, dtype=np.float64))
+    z = _box_corners(lo, hi) @ w2c[2, :3] + w2c[2, 3]
+    return float(z.min()) - 1e-6, float(z.max()) + 1e-6
+
+
 def _pixel_window(
     lo: NDArray[np.float64], hi: NDArray[np.float64], view: RGBDFrame
 ) -> tuple[slice, slice] | None:
@@ -140,14 +150,16 @@ def obsolete_in_view(
             dtype=np.float32,
         )
     dz = nearest[v, u].astype(np.float64) - z[idx]
-    observed = view.rgb[v, u].astype(np.float32) / np.float32(255.0)
-    cdist = np.linalg.norm(observed - colours[idx], axis=1)
     # ours: a stereo camera's depth noise grows with z^2 (1.8 cm at 2 m, 3.9 cm at 3 m for a
     # D455 at 320x240): the fixed gaps are the method's at close range, noise sets them beyond
     noise = th.depth_noise_m(z[idx], float(intr.fx))
-    gone = (dz > np.maximum(th.delta_z_m, noise)) | (
-        (dz > np.maximum(th.delta_z_colour_m, noise)) & (cdist > th.delta_colour)
-    )
+    gone = dz > np.maximum(th.delta_z_m, noise)
+    # the colour test only decides the smaller gaps: compare colours there alone (few voxels)
+    by_colour = np.flatnonzero(~gone & (dz > np.maximum(th.delta_z_colour_m, noise)))
+    if by_colour.size:
+        observed = view.rgb[v[by_colour], u[by_colour]].astype(np.float32) / np.float32(255.0)
+        cdist = np.linalg.norm(observed - colours[idx[by_colour]], axis=1)
+        gone[by_colour] = cdist > th.delta_colour
     cand = idx[gone]
     if cand.size and th.keep_radius_vox >= 0:
         # ours: a voxel centre floats up to half a voxel off its surface, so at grazing angles
@@ -170,6 +182,10 @@ def obsolete_in_view(
         if window is not None:  # the pixels whose rays can meet that box
             near_box = np.zeros_like(usable)
             near_box[window] = usable[window]
+        # and whose depth lies in the box's range of camera depth (the corners bound it: depth
+        # is linear in the point), so only the pixels that may fall in the box are lifted
+        z_lo, z_hi = _camera_depth_range(lo, hi, view)
+        near_box &= (depth >= z_lo) & (depth <= z_hi)
         pts, _ = backproject(depth, intr, mask=near_box, pose=view.pose)
         pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
         seen = VoxelSet.from_points(pts, size=th.voxel_size_m)
