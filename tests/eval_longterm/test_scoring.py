@@ -59,6 +59,16 @@ def test_skill_counts_are_successes_over_reached_steps() -> None:
 
 def test_aggregate_rates_counts_and_never_null_longterm() -> None:
     full = [("nav", True), ("pick", True), ("nav", True), ("place", True)]
+    rebuild = _log(
+        "minor",
+        "rebuild",
+        full,
+        True,
+        update_s=[60.0],
+        update_cpu_s=[19.0],
+        scores={"sga": 1, "scda": {"truth": 2, "detected": 2, "false": 5}},
+    )
+    rebuild["rebuild"] = {"with_index_and_store_s": 300.0, "with_index_and_store_cpu_s": 90.0}
     logs = [
         _log("minor", "dovsg", full, True, update_s=[1.0, 3.0], update_cpu_s=[0.5, 1.5],
              scores={"sga": 1, "scda": {"truth": 2, "detected": 1, "false": 0}}),
@@ -66,8 +76,7 @@ def test_aggregate_rates_counts_and_never_null_longterm() -> None:
              update_cpu_s=[1.0],
              scores={"sga": 0, "scda": {"truth": 1, "detected": 1, "false": 3}}),
         _log("minor", "static", [("nav", False)], False, scores={"sga": 0, "scda": None}),
-        _log("minor", "rebuild", full, True, update_s=[60.0], update_cpu_s=[19.0],
-             scores={"sga": 1, "scda": {"truth": 2, "detected": 2, "false": 5}}),
+        rebuild,
     ]  # fmt: skip
     agg = aggregate(logs, ["minor", "positional"], ["dovsg", "static", "rebuild"])
     d = agg["levels"]["minor"]["dovsg"]
@@ -92,6 +101,9 @@ def test_aggregate_rates_counts_and_never_null_longterm() -> None:
     assert eff["static"]["update_cpu_s"] is None
     assert t["update_speedup_vs_rebuild_cpu"] == pytest.approx(19.0)
     assert t["update_20x_below_rebuild_cpu"] is False
+    # the rebuild with its index and store write is reported beside, never in the ratio
+    assert eff["rebuild"]["with_index_and_store_cpu_s"] == 90.0
+    assert "with_index_and_store_s" not in eff["dovsg"]
     assert t["longterm_2x_static_minor"] is True  # 0.5 vs 0.0
     assert t["longterm_overall_above_35pct"] is True
 

@@ -124,7 +124,12 @@ def run_episode(
     mem_dir = paths.memory(key.room_id)
     if method == "rebuild":
         log["rebuild"] = rebuild_memory(
-            trial_dir, room_run, paths.rebuild(key), cfg, scan.map_stride
+            trial_dir,
+            room_run,
+            paths.rebuild(key),
+            cfg,
+            scan.map_stride,
+            reloc_index=localisation != "oracle",  # only feature localisation uses it
         )
         mem_dir = paths.rebuild(key) / "memory"
         state = load_state(mem_dir, cfg, keyframes=False)

@@ -128,10 +128,24 @@ def scan_world(world_json: Path, room_run: Path, out: Path, cfg: Config) -> floa
     return time.perf_counter() - t0
 
 
+REBUILD_TIMED = ("frames", "mapping", "graph")
+"""The rebuild's stages its update time counts: what the local update also does (read the
+views, perceive, fuse, relate). The relocalisation index and the store write are timed
+apart: the local update (``LocalUpdater``, known poses) neither extends the index nor writes
+a version, and with them 16 of the rebuild's 20 CPU seconds in the living room went to
+the index (11 s: normals of every keyframe cloud) and the store write (5 s)."""
+
+
 def rebuild_memory(
-    trial_dir: Path, room_run: Path, out: Path, cfg: Config, map_stride: int
+    trial_dir: Path,
+    room_run: Path,
+    out: Path,
+    cfg: Config,
+    map_stride: int,
+    reloc_index: bool = False,
 ) -> dict[str, Any]:
-    """The rebuild method's map of a trial's changed world (cached in ``out``)."""
+    """The rebuild method's map of a trial's changed world (cached in ``out``); with
+    ``reloc_index`` (feature localisation relocalises against it) its keyframe index too."""
     import json
     import shutil
 
@@ -143,22 +157,36 @@ def rebuild_memory(
     trial_seed = json.loads((trial_dir / "trial.json").read_text(encoding="utf-8"))["seed"]
     if done.is_file():
         info: dict[str, Any] = json.loads(done.read_text(encoding="utf-8"))
-        # the rebuild of this very trial draw, timed in wall and CPU seconds
-        if info.get("trial_seed") == trial_seed and "update_cpu_s" in info:
+        # the rebuild of this very trial draw, timed by stage, with the index if one is needed
+        if (
+            info.get("trial_seed") == trial_seed
+            and "stage_cpu_s" in info
+            and (info.get("reloc_index") or not reloc_index)
+        ):
             return info
     if out.exists():
         shutil.rmtree(out)  # a killed rebuild
     scan_dir = out / "scan"
     scan_s = scan_world(trial_dir / "change" / "world.json", room_run, scan_dir, cfg)
     reader = open_dataset(scan_dir)
-    t0, c0 = time.perf_counter(), time.process_time()
     _, summary = init_memory(
-        reader, out / "memory", cfg, "oracle", list(range(0, len(reader), map_stride))
+        reader,
+        out / "memory",
+        cfg,
+        "oracle",
+        list(range(0, len(reader), map_stride)),
+        reloc_index=reloc_index,
     )
+    wall, cpu = summary["stage_s"], summary["stage_cpu_s"]
     info = {
         "scan_s": round(scan_s, 3),
-        "update_s": round(time.perf_counter() - t0, 3),
-        "update_cpu_s": round(time.process_time() - c0, 3),
+        "update_s": round(sum(wall[k] for k in REBUILD_TIMED), 3),
+        "update_cpu_s": round(sum(cpu[k] for k in REBUILD_TIMED), 3),
+        "with_index_and_store_s": round(sum(wall.values()), 3),
+        "with_index_and_store_cpu_s": round(sum(cpu.values()), 3),
+        "stage_s": wall,
+        "stage_cpu_s": cpu,
+        "reloc_index": reloc_index,
         "objects": summary["objects"],
         "frames": summary["frames"],
         "trial_seed": trial_seed,

@@ -132,6 +132,7 @@ def markdown(doc: dict[str, Any], methods: Sequence[str]) -> str:
             doc["efficiency"][m]["update_s"],
             doc["efficiency"][m]["update_s_per_trial"],
             doc["efficiency"][m].get("update_cpu_s"),
+            doc["efficiency"][m].get("with_index_and_store_cpu_s"),
             doc["efficiency"][m]["updates"],
         ]
         for m in methods
@@ -145,6 +146,7 @@ def markdown(doc: dict[str, Any], methods: Sequence[str]) -> str:
                 "update_s (mean per update)",
                 "update s per trial",
                 "update CPU s (mean per update)",
+                "CPU s with reloc index and store write",
                 "updates",
             ],
             eff_rows,

@@ -193,6 +193,18 @@ def aggregate(
     return {"levels": levels_out, "overall": overall, "efficiency": efficiency(logs, methods)}
 
 
+def _rebuild_full(logs: Sequence[dict[str, Any]]) -> dict[str, float]:
+    full = [g["rebuild"] for g in logs if "with_index_and_store_s" in g.get("rebuild", {})]
+    if not full:
+        return {}
+    return {
+        "with_index_and_store_s": float(np.mean([r["with_index_and_store_s"] for r in full])),
+        "with_index_and_store_cpu_s": float(
+            np.mean([r["with_index_and_store_cpu_s"] for r in full])
+        ),
+    }
+
+
 def efficiency(logs: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict[str, Any]:
     """Per method: mean map bytes at the end of an episode, mean seconds per memory update
     (dovsg: one local update per observation; rebuild: one full re-map per trial; static:
@@ -210,6 +222,8 @@ def efficiency(logs: Sequence[dict[str, Any]], methods: Sequence[str]) -> dict[s
             "update_s": float(np.mean(ups)) if ups else None,
             "update_s_per_trial": float(np.mean(per_trial)) if mine and ups else None,
             "update_cpu_s": float(np.mean(cpu)) if cpu else None,
+            # the rebuild with its relocalisation index and store write (not like for like)
+            **_rebuild_full(mine),
             "updates": len(ups),
             "episodes": len(mine),
         }
