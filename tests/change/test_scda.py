@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from dovsg.eval.change_detection import instance_voxels, match_objects, scda, score_update
+from dovsg.eval.change_detection import (
+    instance_voxels,
+    match_objects,
+    scda,
+    score_update,
+    truth_for_memory,
+)
 from dovsg.fixtures import synthetic_scan
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.mapping.objects import MapObject, ObjectMap
@@ -100,3 +106,29 @@ def test_a_pen_in_an_opened_drawer_matches_the_pen() -> None:
     # within one voxel: 1.0 drawer, 0.82 pen; in it: 0.45 drawer, 0.55 pen
     assert match_objects(omap, truth, prefer_exact=True) == {"o7": "drawer"}
     assert match_objects(omap, truth, prefer_exact=True, neighbour_weight=0.25) == {"o7": "pen"}
+
+
+def test_a_move_of_an_object_the_map_never_held_is_its_appearance_for_the_memory() -> None:
+    scene = [
+        {"object": "body:26", "kind": "moved"},  # never mapped: no old copy to move
+        {"object": "body:22", "kind": "moved"},  # mapped: stays a move
+        {"object": "body:30", "kind": "appeared"},
+        {"object": "body:31", "kind": "removed"},  # never mapped: nothing to report
+    ]
+    truth = truth_for_memory(scene, {"body:22", "body:9"})
+    assert [(t["object"], t["kind"]) for t in truth] == [
+        ("body:26", "appeared"),
+        ("body:22", "moved"),
+        ("body:30", "appeared"),
+    ]
+    assert truth[0]["kind_in_scene"] == "moved" and "kind_in_scene" not in truth[1]
+    assert scene[0]["kind"] == "moved"  # the input is not modified
+    reported = [{"object": "o71", "kind": "appeared"}, {"object": "o0", "kind": "moved"}]
+    new = {"o71": "body:26", "o0": "body:22"}
+    old = {"o0": "body:22"}
+    # against the memory's truth both reports are right; against the scene's the first is
+    # a false change and the can's move is missed
+    mem = score_update(reported, truth, old, new, one_to_one=True)
+    assert mem.detected == [("body:26", "appeared"), ("body:22", "moved")] and not mem.false
+    strict = score_update(reported, scene, old, new, one_to_one=True)
+    assert ("body:26", "moved") in strict.missed and len(strict.false) == 1

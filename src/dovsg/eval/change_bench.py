@@ -22,6 +22,7 @@ from dovsg.eval.change_detection import (
     match_objects,
     scda,
     score_update,
+    truth_for_memory,
 )
 from dovsg.eval.local_sga import SgaTrial, score_trial, sga_summary
 from dovsg.graph.scene_graph import SceneGraph
@@ -75,6 +76,8 @@ class _Outcome:
     first_fit: UpdateScore
     sum_rank: UpdateScore
     sga: SgaTrial
+    strict: UpdateScore
+    """Against the scene's truth: a move of an object the initial map lacks counts as missed."""
 
 
 def _prepare_room(
@@ -151,7 +154,8 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
     state = _room_state(room, cfg)
     size = cfg.voxel.size_m
     change = trial / "change"
-    truth = _read_json(change / "change.json")
+    scene_truth = _read_json(change / "change.json")
+    truth = truth_for_memory(scene_truth, set(state.old_match.values()))
     t0 = time.perf_counter()
     obs = read_observations(change / "obs", cfg, "oracle")
     rec: dict[str, Any] = {"room": room.name, "level": level, "trial": trial.name}
@@ -161,6 +165,7 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
         )
     except UpdateRefused as exc:
         score = first_fit = sum_rank = score_update([], truth, state.old_match, {})
+        strict = score_update([], scene_truth, state.old_match, {})
         rec["refused"] = exc.report["relocalisation"]["observations"]
         # the graph was not updated: counted as wrong
         sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
@@ -183,6 +188,7 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
             one_to_one=True,
         )
         first_fit = score_update(changes, truth, state.old_match, new_match, one_to_one=False)
+        strict = score_update(changes, scene_truth, state.old_match, new_match, one_to_one=True)
         sga = score_sga(
             plan.graph,
             plan.update.objects,
@@ -199,9 +205,12 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
         ]
         rec["seconds"] = {k: round(v, 3) for k, v in plan.seconds.items()}
     rec.update(score.to_dict())
+    unmapped = [t["object"] for t in truth if "kind_in_scene" in t]
+    if unmapped:  # moved in the scene, appeared for the memory (it never held them)
+        rec["unmapped_before"] = unmapped
     rec["sga"] = sga.to_dict()
     rec["wall_s"] = round(time.perf_counter() - t0, 2)
-    return _Outcome(level, rec, score, first_fit, sum_rank, sga)
+    return _Outcome(level, rec, score, first_fit, sum_rank, sga, strict)
 
 
 def _room_job(
@@ -275,6 +284,7 @@ def run_change_bench(
     per_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     first_fit_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sum_rank_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
+    strict_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sga_level: dict[str, list[SgaTrial]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
@@ -327,6 +337,7 @@ def run_change_bench(
         per_level[out.level].append(out.score)
         first_fit_level[out.level].append(out.first_fit)
         sum_rank_level[out.level].append(out.sum_rank)
+        strict_level[out.level].append(out.strict)
         sga_level[out.level].append(out.sga)
         records.append(out.record)
     summary = {lv: scda(s) for lv, s in per_level.items()}
@@ -334,6 +345,15 @@ def run_change_bench(
     return {
         "scda": {lv: summary[lv]["scda"] for lv in levels},
         "false_changes_per_update": scda(all_scores)["false_changes_per_update"],
+        # against the scene's truth: moves of objects the initial map never held count missed
+        "scda_strict": {lv: scda(strict_level[lv])["scda"] for lv in levels},
+        "false_changes_per_update_strict": scda([s for v in strict_level.values() for s in v])[
+            "false_changes_per_update"
+        ],
+        "unmapped_before": {
+            lv: sum(len(o.record.get("unmapped_before", [])) for o in outcomes if o.level == lv)
+            for lv in levels
+        },
         # the earlier scoring (each report its first candidate), for comparison
         "scda_first_fit": {lv: scda(first_fit_level[lv])["scda"] for lv in levels},
         # the matching rank before (one-voxel share weighted 1), for comparison
@@ -403,6 +423,8 @@ def markdown(results: dict[str, Any]) -> str:
                 s["truth_changes"],
                 s["detected"],
                 s["scda"],
+                results.get("scda_strict", {}).get(lv),
+                results.get("unmapped_before", {}).get(lv),
                 results.get("scda_first_fit", {}).get(lv),
                 results.get("scda_sum_rank", {}).get(lv),
                 results["paper_scda"].get(lv),
@@ -419,6 +441,8 @@ def markdown(results: dict[str, Any]) -> str:
                 "gt changes",
                 "detected",
                 "SCDA",
+                "SCDA (scene truth)",
+                "moves of unmapped objects",
                 "SCDA (first fit)",
                 "SCDA (sum rank)",
                 "paper SCDA",
@@ -427,6 +451,10 @@ def markdown(results: dict[str, Any]) -> str:
             ],
             rows,
         )
+        + "\nSCDA is against the changes the memory can know of: a move of an object the "
+        "initial map never held counts as its appearance (`truth_for_memory`); SCDA (scene "
+        "truth) counts those moves as missed unless reported moved. False changes per update "
+        f"against the scene truth: {results.get('false_changes_per_update_strict')}.\n"
         + f"\nrelocalisation refusals: {results['refused_updates']}; "
         f"command: `{results.get('command', '')}`; wall {results['wall_s']} s\n"
     )

@@ -179,6 +179,25 @@ def score_update(
     return score
 
 
+def truth_for_memory(truth: Sequence[dict[str, Any]], mapped: set[str]) -> list[dict[str, Any]]:
+    """The ground-truth changes as the memory can know them (``mapped``: the instances some
+    object of the initial map matched).
+
+    A move of an instance the initial map does not hold (never mapped from the scan) is an
+    appearance for the memory: it has no old copy to move, and "appeared" at the new place is
+    the right report. A removal of such an instance is nothing it could report. Relabelled
+    entries keep the scene's kind as ``kind_in_scene``. (The long-term benchmark draws its
+    moved objects among the mapped ones, so there the two truths agree.)
+    """
+    out: list[dict[str, Any]] = []
+    for t in truth:
+        if str(t["object"]) in mapped or t["kind"] == "appeared":
+            out.append(dict(t))
+        elif t["kind"] == "moved":
+            out.append({**t, "kind": "appeared", "kind_in_scene": "moved"})
+    return out
+
+
 def scda(scores: Sequence[UpdateScore]) -> dict[str, Any]:
     """Share of ground-truth changes detected, and false changes per update."""
     n_truth = sum(len(s.truth) for s in scores)
@@ -193,4 +212,11 @@ def scda(scores: Sequence[UpdateScore]) -> dict[str, Any]:
     }
 
 
-__all__ = ["UpdateScore", "instance_voxels", "match_objects", "scda", "score_update"]
+__all__ = [
+    "UpdateScore",
+    "instance_voxels",
+    "match_objects",
+    "scda",
+    "score_update",
+    "truth_for_memory",
+]
