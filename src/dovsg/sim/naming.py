@@ -2,8 +2,9 @@
 
 An object is named by its class when the class is unique in the room, else by colour + class
 when that pair is ("the red pepper"), else by its support when that is unambiguous and the
-robot's grounding finds it ("the cup on the desk"). Furniture is named by class only. Objects
-no rule names take no part in a trial.
+robot's grounding finds it ("the cup on the desk"), else by colour, class and support when that
+triple is ("the white cup on the desk": a blue cup stands on the desk too). Furniture is named
+by class only. Objects no rule names take no part in a trial.
 """
 
 from __future__ import annotations
@@ -36,6 +37,15 @@ def colour_name(rgba: list[float]) -> str:
     return names[int(np.argmin(((ref - np.asarray(rgba[:3])) ** 2).sum(axis=1)))]
 
 
+def object_colours(world: SimWorld) -> dict[str, str]:
+    """gt id -> the colour name of each object (:func:`colour_name` of its spec's rgba)."""
+    return {
+        i.gt_id: colour_name(world.spec.object_by_key(i.key).rgba)
+        for i in world.instances
+        if i.category == "object"
+    }
+
+
 def instruction_names(world: SimWorld) -> dict[str, str]:
     """gt id -> how an instruction names it: the class, or colour + class when the class repeats.
 
@@ -43,7 +53,7 @@ def instruction_names(world: SimWorld) -> dict[str, str]:
     furniture is named by class only.
     """
     objects = [i for i in world.instances if i.category == "object"]
-    colour = {i.gt_id: colour_name(world.spec.object_by_key(i.key).rgba) for i in objects}
+    colour = object_colours(world)
     by_label = Counter(i.label for i in objects)
     by_colour = Counter((colour[i.gt_id], i.label) for i in objects)
     names = {}
@@ -67,26 +77,46 @@ def support_names(
     parents: dict[str, tuple[str, str]],
     named: dict[str, str],
     grounds: Grounds | None = None,
+    colours: dict[str, str] | None = None,
 ) -> dict[str, str]:
     """gt id -> "<label> on the <support>" for objects ``named`` leaves out (a duplicated
     label, equal colours): the object stands on a piece of furniture ``named`` names, no other
     object with its label stands on that one (the instruction is unambiguous in the room), and
     ``grounds(phrase, gt_id)`` (the robot's grounding of the phrase on its map, when given)
-    finds this very object. ``parents``: gt id -> (parent gt id, relation)."""
+    finds this very object. ``parents``: gt id -> (parent gt id, relation).
+
+    With ``colours`` (gt id -> colour name, :func:`object_colours`), an object whose label
+    repeats on its support but whose colour does not there is named "<colour> <label> on the
+    <support>" (a white and a blue cup on the desk, a white one on the shelf: "the white cup on
+    the desk"), under the same grounding test."""
     furniture = {i.gt_id for i in instances if i.category == "furniture" and i.gt_id in named}
     objects = [i for i in instances if i.category == "object"]
     pairs = Counter((i.label, parents.get(i.gt_id, ("", ""))[0]) for i in objects)
+    hue = colours or {}
+    triples = Counter(
+        (hue.get(i.gt_id), i.label, parents.get(i.gt_id, ("", ""))[0]) for i in objects
+    )
     out: dict[str, str] = {}
     for i in objects:
         parent, relation = parents.get(i.gt_id, ("", ""))
         if i.gt_id in named or relation != "on" or parent not in furniture:
             continue
-        if pairs[(i.label, parent)] != 1:
+        if pairs[(i.label, parent)] == 1:
+            phrase = f"{i.label} on the {named[parent]}"
+        elif i.gt_id in hue and triples[(hue[i.gt_id], i.label, parent)] == 1:
+            phrase = f"{hue[i.gt_id]} {i.label} on the {named[parent]}"
+        else:
             continue
-        phrase = f"{i.label} on the {named[parent]}"
         if grounds is None or grounds(phrase, i.gt_id):
             out[i.gt_id] = phrase
     return out
 
 
-__all__ = ["COLOUR_NAMES", "Grounds", "colour_name", "instruction_names", "support_names"]
+__all__ = [
+    "COLOUR_NAMES",
+    "Grounds",
+    "colour_name",
+    "instruction_names",
+    "object_colours",
+    "support_names",
+]

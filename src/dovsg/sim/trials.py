@@ -21,7 +21,8 @@ is after the change (seen well from task 1's stances, and but for an Appearance 
 frames of the room's scan, which the rebuild method re-walks), and the arm must reach a grasp
 of it from its stance (a pepper low in an opened drawer in front of a counter is not). Of the
 objects an opened drawer reveals, task 2 takes one the robot can grasp and name. An object
-whose label repeats may be named by its support ("the cup on the desk", :func:`support_names`)
+whose label repeats may be named by its support ("the cup on the desk", :func:`support_names`),
+or by colour and support ("the white cup on the desk", where a blue cup stands on it too),
 when that is unambiguous in the room and the robot's grounding of the phrase on the initial map
 finds it (the map's scene graph links it to that support). Rejected draws
 are cached per trial folder (``failed-draws.json``, keyed by the checks' version and the map),
@@ -51,7 +52,7 @@ from dovsg.sim.changes import (
     write_observations,
 )
 from dovsg.sim.gt_graph import ground_truth_graph, parent_map
-from dovsg.sim.naming import Grounds, instruction_names, support_names
+from dovsg.sim.naming import Grounds, instruction_names, object_colours, support_names
 from dovsg.sim.scan import load_world
 from dovsg.sim.spec import SimError
 from dovsg.sim.trial_feasibility import BothReach, Reach, reach_of, why_not_doable
@@ -157,7 +158,9 @@ def _try_trial(
         before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         by_support: dict[str, str] = {}
         if grounds is not None:  # duplicates named by what they stand on
-            by_support = support_names(world.instances, parent_map(before), initial_names, grounds)
+            by_support = support_names(
+                world.instances, parent_map(before), initial_names, grounds, object_colours(world)
+            )
         # a Positional Shift moves the object to another support: its old one no longer names it
         changeable = initial_names if level == "positional" else {**initial_names, **by_support}
         reach = (
@@ -179,7 +182,7 @@ def _try_trial(
         parents = parent_map(after)
         if by_support:
             # a support name holds while the change leaves it true and unambiguous
-            now = support_names(world.instances, parents, names)
+            now = support_names(world.instances, parents, names, colours=object_colours(world))
             names.update({g: n for g, n in now.items() if by_support.get(g) == n})
         focus = [
             e
@@ -342,7 +345,9 @@ def _describe(
     }
 
 
-DRAW_VERSION = 7  # bump when the executable draw's checks change: cached failures expire
+# bump when the executable draw's checks change: cached failures expire (8: colour + support
+# names; the office's earlier failures would otherwise skip the draws that now succeed)
+DRAW_VERSION = 8
 FAILED_DRAWS = "failed-draws.json"
 
 
