@@ -11,6 +11,13 @@ default) is made and observed from the robot's stop, and then:
   its models loaded); the local update includes extending the index with its views.
 
 Model and library loading (open3d) happen before the clock on both sides.
+
+Like for like (``speedup_like_for_like``): the map update alone on both sides, i.e. the local
+update's removal, perception, fusion, change rules and graph update against the rebuild's
+perception, mapping and full graph. That leaves out what only one side needs or what scales
+with other things than the map: the update's relocalisation and pose refinement (a rebuild
+starts a new frame), and the relocalisation index (built from every rebuilt keyframe, extended
+by the update's views).
 Perception is nearly free with the oracle, so a second ratio charges it at a per-frame cost
 (``--perception-s``, default 0.5 s: Grounding DINO + SAM + CLIP on a GPU) for every frame each
 side perceives. Stored sizes come from the memory's blobs of version 1, per m2 of floor.
@@ -26,6 +33,9 @@ from typing import Any
 
 from dovsg.config import Config
 from dovsg.eval.benchio import markdown_table, work_folder
+
+LIKE_FOR_LIKE_PARTS = ("removal", "perception", "fusion", "changes", "graph")
+"""The parts of a local update that the rebuild also does (perception, mapping, graph)."""
 
 
 def _blob_bytes(memory: Path, rels: list[str]) -> int:
@@ -150,12 +160,17 @@ def run_update_bench(
         charged_full = full_s - full_perception + perception_s * frames
         charged_local = local_s - local_perception + perception_s * n_views
         charged_full_keyframes = full_s - full_perception + perception_s * n_scan
+        local_map_s = sum(plan.seconds.get(k, 0.0) for k in LIKE_FOR_LIKE_PARTS)
+        full_map_s = t_graph - t0
         sizes = stored_sizes(memory, 1)
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         return {
             "speedup_vs_full_rebuild": full_s / local_s,
             "speedup_charged": charged_full / charged_local,
             "speedup_charged_keyframes_only": charged_full_keyframes / charged_local,
+            "speedup_like_for_like": full_map_s / local_map_s if local_map_s > 0 else None,
+            "local_map_update_s": local_map_s,
+            "full_map_rebuild_s": full_map_s,
             "local_update_s": local_s,
             "full_rebuild_s": full_s,
             "local_update_breakdown_s": {
@@ -194,6 +209,9 @@ def markdown(r: dict[str, Any]) -> str:
         ["local update (s)", r["local_update_s"]],
         ["full rebuild (s)", r["full_rebuild_s"]],
         ["speed-up (raw)", r["speedup_vs_full_rebuild"]],
+        ["map update alone: local (s)", r.get("local_map_update_s")],
+        ["map rebuild alone: perception + mapping + graph (s)", r.get("full_map_rebuild_s")],
+        ["speed-up like for like (map update alone)", r.get("speedup_like_for_like")],
         [
             f"speed-up (perception at {r['perception_charged_s_per_frame']} s/frame)",
             r["speedup_charged"],
