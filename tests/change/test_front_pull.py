@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.change.detect import MOVED, Change
-from dovsg.change.update_rules import carry_parts, front_pull
+from dovsg.change.update_rules import carry_parts, front_extent_pull, front_pull
 from dovsg.config import Config
 from dovsg.graph.scene_graph import Node, SceneGraph
 from dovsg.mapping.objects import ObjectMap
@@ -80,3 +80,26 @@ def test_no_pull_is_measured_when_the_front_is_not_seen_again() -> None:
     # a compact object is no plate
     cube = _obj("o5", "drawer", _box((0.0, 0.0, 0.0), (0.1, 0.1, 0.1)), part=True)
     assert front_pull(cube, cube, owner, 0.8, cfg) is None
+
+
+def test_the_outermost_voxels_give_the_pull_when_the_front_is_not_seen_again() -> None:
+    cfg = Config().change
+    old, graph = _cabinet_map()
+    new = _pulled(front_seen=False)
+    drawer = old["o1"]
+    owner = old["o0"].voxels.centres().mean(axis=0)
+    assert front_pull(drawer, new["o1"], owner, 0.8, cfg) is None
+    # the side panel and the bottom reach out to the front: their outermost voxels moved out
+    # along the front's normal by the pull (here exactly; in the simulator a few cm short)
+    pull = front_extent_pull(drawer, new["o1"], owner, 0.8)
+    assert pull is not None
+    np.testing.assert_allclose(pull, PULL, atol=0.021)
+    # the handle is carried out along the normal, not along the front towards the half seen
+    removed = Change("o2", "handle", "removed", old["o2"].centroid().tolist(), None)
+    move = Change("o1", "drawer", MOVED, drawer.centroid().tolist(), new["o1"].centroid().tolist())
+    carry_parts([move, removed], new, old, graph, cfg=cfg)
+    np.testing.assert_allclose(new["o2"].centroid(), old["o2"].centroid() + PULL, atol=0.021)
+    # out of reach, or not out at all (the outermost voxels where the front was): no pull
+    assert front_extent_pull(drawer, new["o1"], owner, 0.2) is None
+    assert front_extent_pull(drawer, drawer, owner, 0.8) is None
+    assert front_extent_pull(drawer, new["o1"], None, 0.8) is None

@@ -474,19 +474,10 @@ def front_pull(
     step makes a peak (``front_pull_*``).
     """
     size = old.voxels.size
-    if owner_centre is None or not len(old.voxels) or not len(new.voxels):
+    normal = _front_normal(old, new, owner_centre)
+    if normal is None:
         return None
     centres = old.voxels.centres()
-    mean = centres.mean(axis=0)
-    xy = centres[:, :2] - mean[:2]
-    vals, vecs = np.linalg.eigh(xy.T @ xy)
-    if vals[0] > 0.25 * vals[1]:
-        return None  # not a plate: no normal to slide along
-    normal = np.array([vecs[0, 0], vecs[1, 0], 0.0])
-    side = float((mean - owner_centre) @ normal)
-    if abs(side) < 2 * size:
-        return None
-    normal = normal if side > 0 else -normal
     target = np.sort(new.voxels.keys)
     steps = np.arange(0.0, reach_m + size / 2, size)
     hits = np.array(
@@ -498,6 +489,52 @@ def front_pull(
     if hits[k] < cfg.front_pull_min_hits or hits[k] < cfg.front_pull_peak_ratio * around:
         return None
     return np.asarray(steps[k] * normal, dtype=np.float64)
+
+
+def _front_normal(
+    old: MapObject, new: MapObject, owner_centre: NDArray[np.float64] | None
+) -> NDArray[np.float64] | None:
+    """The outward horizontal normal of a closed drawer's front (the minor horizontal axis of
+    its old voxels, pointing away from its cabinet), or None when the old voxels are not a
+    plate or lie too near the cabinet's centre to tell the side."""
+    if owner_centre is None or not len(old.voxels) or not len(new.voxels):
+        return None
+    centres = old.voxels.centres()
+    mean = centres.mean(axis=0)
+    xy = centres[:, :2] - mean[:2]
+    vals, vecs = np.linalg.eigh(xy.T @ xy)
+    if vals[0] > 0.25 * vals[1]:
+        return None  # not a plate: no normal to slide along
+    normal = np.array([vecs[0, 0], vecs[1, 0], 0.0])
+    side = float((mean - owner_centre) @ normal)
+    if abs(side) < 2 * old.voxels.size:
+        return None
+    return normal if side > 0 else -normal
+
+
+def front_extent_pull(
+    old: MapObject,
+    new: MapObject,
+    owner_centre: NDArray[np.float64] | None,
+    reach_m: float,
+) -> NDArray[np.float64] | None:
+    """The pull of a drawer whose front the views did not see again (ours), or None: how far
+    its outermost voxels along the front's outward normal moved.
+
+    Seen from above or from the side, an opened drawer shows its inside and side walls, which
+    reach out to the front: their outermost voxels lie up to a few centimetres behind the
+    front itself, so this underestimates the pull a little (5-7 cm of 27-31 cm in the
+    simulator's dressers), where the centroid shift went sideways along the front (a handle
+    carried 10 cm along a tv stand's drawer pulled 27 cm out). None when the front's normal is
+    unclear or the outermost voxels did not move out by a voxel (up to ``reach_m``).
+    """
+    normal = _front_normal(old, new, owner_centre)
+    if normal is None:
+        return None
+    out = float((new.voxels.centres() @ normal).max() - (old.voxels.centres() @ normal).max())
+    if out < old.voxels.size or out > reach_m:
+        return None
+    return np.asarray(out * normal, dtype=np.float64)
 
 
 def opening_shift(
@@ -578,7 +615,10 @@ def carry_parts(
             shift = np.subtract(owner.new_centroid, owner.old_centroid).astype(np.float64)
             a, b = old.objects.get(owner.object), objects.objects.get(owner.object)
             if a is not None and b is not None and a.is_part:
-                pull = front_pull(a, b, owner_centre(a.id), reach_m, cfg)
+                centre = owner_centre(a.id)
+                pull = front_pull(a, b, centre, reach_m, cfg)
+                if pull is None:  # the front not seen again: its outermost voxels' move
+                    pull = front_extent_pull(a, b, centre, reach_m)
                 shift = pull if pull is not None else opening_shift(a, b, shift, reach_m)
             shifts[owner.object] = shift
         return shifts[owner.object]
