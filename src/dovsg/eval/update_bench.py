@@ -38,6 +38,39 @@ LIKE_FOR_LIKE_PARTS = ("removal", "perception", "fusion", "changes", "graph")
 """The parts of a local update that the rebuild also does (perception, mapping, graph)."""
 
 
+class KnownPoses:
+    """A relocaliser that returns given camera poses, observation by observation (the poses
+    an earlier relocalisation of the same observations found)."""
+
+    def __init__(self, posed: list[Any]) -> None:
+        self._poses = [v.pose for v in posed]
+
+    def relocalise(self, views: Any, prior: Any = None) -> Any:
+        import numpy as np
+
+        from dovsg.slam.reloc import RelocResult
+
+        cams, self._poses = tuple(self._poses[: len(views)]), self._poses[len(views) :]
+        base = np.asarray(cams[0]) @ np.linalg.inv(np.asarray(views[0].camera_to_base))
+        return RelocResult(base, cams)
+
+
+def map_update_cpu_s(
+    objects: Any, graph: Any, obs: Any, posed: list[Any], cfg: Config, stored: Any
+) -> float:
+    """CPU seconds of the map update alone: the same update again from the poses found (no
+    relocalisation, no pose refinement). CPU time, unlike wall time, does not grow with what
+    else runs on the machine."""
+    from dataclasses import replace
+
+    from dovsg.change.update import plan_update
+
+    fixed = replace(cfg, change=replace(cfg.change, pose_refine=False))
+    c0 = time.process_time()
+    plan_update(objects, graph, 1, obs, KnownPoses(posed), fixed, stored)
+    return time.process_time() - c0
+
+
 def _blob_bytes(memory: Path, rels: list[str]) -> int:
     return sum((memory / r).stat().st_size for r in set(rels))
 
@@ -141,16 +174,17 @@ def run_update_bench(
         else:
             raise UpdateRefused(f"every one of {max_changes} observations was refused", {})
         n_views = sum(len(o.views) for o in obs)
+        local_map_cpu = map_update_cpu_s(snap.objects, snap.graph, obs, plan.posed, cfg, stored)
 
         progress(f"full rebuild from {len(idx)} keyframes + {n_views} views")
         perceive = build_perception("oracle", reader, cfg)
         scan_frames, _ = load_frames(reader, idx, cfg)
         perceive(scan_frames[0])  # loaded models, as on the local side
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _, objects, _, seconds, _ = map_frames(scan_frames, perceive, cfg)
         t_map = time.perf_counter()
         build_graph(objects, cfg, version=2)
-        t_graph = time.perf_counter()
+        t_graph, full_map_cpu = time.perf_counter(), time.process_time() - c0
         KeyframeDatabase.build(scan_frames, cfg.reloc)  # the rebuilt memory needs its index
         full_s = time.perf_counter() - t0
         full_perception = seconds["perception"]
@@ -171,6 +205,9 @@ def run_update_bench(
             "speedup_like_for_like": full_map_s / local_map_s if local_map_s > 0 else None,
             "local_map_update_s": local_map_s,
             "full_map_rebuild_s": full_map_s,
+            "speedup_like_for_like_cpu": full_map_cpu / local_map_cpu if local_map_cpu else None,
+            "local_map_update_cpu_s": local_map_cpu,
+            "full_map_rebuild_cpu_s": full_map_cpu,
             "local_update_s": local_s,
             "full_rebuild_s": full_s,
             "local_update_breakdown_s": {
@@ -212,6 +249,9 @@ def markdown(r: dict[str, Any]) -> str:
         ["map update alone: local (s)", r.get("local_map_update_s")],
         ["map rebuild alone: perception + mapping + graph (s)", r.get("full_map_rebuild_s")],
         ["speed-up like for like (map update alone)", r.get("speedup_like_for_like")],
+        ["map update alone: local (CPU s)", r.get("local_map_update_cpu_s")],
+        ["map rebuild alone (CPU s)", r.get("full_map_rebuild_cpu_s")],
+        ["speed-up like for like, CPU", r.get("speedup_like_for_like_cpu")],
         [
             f"speed-up (perception at {r['perception_charged_s_per_frame']} s/frame)",
             r["speedup_charged"],
