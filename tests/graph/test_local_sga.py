@@ -91,7 +91,7 @@ def test_relations_bench_reads_local_sga_of_a_changes_result(tmp_path) -> None:
     import pytest
 
     from dovsg.errors import DatasetError
-    from dovsg.eval.relations_bench import local_sga_of_changes
+    from dovsg.eval.relations_sga import local_sga_of_changes
 
     doc = {
         "benchmark": "changes",

@@ -11,7 +11,8 @@ from dovsg.eval.relations import (
     relation_scores,
     wrong_edges,
 )
-from dovsg.eval.relations_bench import measure_speed, score_layouts, truth_graph
+from dovsg.eval.relations_bench import score_layouts, truth_graph
+from dovsg.eval.relations_speed import measure_speed
 from dovsg.graph import SceneGraph, build_graph
 from dovsg.graph.layouts import kitchen
 from dovsg.graph.scene_graph import Node

@@ -45,7 +45,9 @@ from dovsg.eval.relations import (
     relation_scores,
     wrong_edges,
 )
-from dovsg.graph import SceneGraph, build_graph, update_graph
+from dovsg.eval.relations_sga import local_sga_of_changes, score_local_sga
+from dovsg.eval.relations_speed import measure_speed
+from dovsg.graph import SceneGraph, build_graph
 from dovsg.graph.layouts import Layout, kitchen
 from dovsg.graph.scene_graph import Node
 from dovsg.mapping.objects import MapObject
@@ -250,114 +252,6 @@ def _sum_failures(items: list[dict[str, dict[str, int]]]) -> dict[str, dict[str,
                 out.setdefault(side, {}).setdefault(cause, 0)
                 out[side][cause] += n
     return out
-
-
-def tiled(n: int, voxel: float) -> dict[str, MapObject]:
-    """``n`` objects from kitchens laid out on a 4 m grid."""
-    objs: dict[str, MapObject] = {}
-    k = 0
-    while len(objs) < n:
-        layout = kitchen(voxel, origin=(4.0 * (k % 8), 4.0 * (k // 8)), prefix=f"k{k}_")
-        for oid, o in layout.objects.items():
-            if len(objs) < n:
-                objs[oid] = o
-        k += 1
-    return objs
-
-
-def measure_speed(
-    cfg: Config, sizes: list[int], seed: int, changes: int = 5
-) -> list[dict[str, Any]]:
-    rng = np.random.default_rng(seed)
-    voxel = 0.02  # 2 cm keeps 1000 objects within this machine's memory and time budget
-    rows = []
-    for n in sizes:
-        objs = tiled(n, voxel)
-        t = time.perf_counter()
-        graph = build_graph(objs, cfg)
-        full_s = time.perf_counter() - t
-        small = [i for i in objs if i.split("_", 1)[1] in ("mug", "cup", "pen", "apple", "glass")]
-        local, rebuild = [], []
-        for c in range(changes):
-            oid = str(rng.choice(small))
-            move = np.eye(4)
-            move[:2, 3] = rng.uniform(-0.08, 0.08, size=2)
-            old = objs[oid]
-            objs[oid] = MapObject(oid, old.label, old.voxels.transformed(move), is_part=old.is_part)
-            t = time.perf_counter()
-            graph = update_graph(graph, objs, [oid], cfg, version=c + 1)
-            local.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            full = build_graph(objs, cfg)
-            rebuild.append(time.perf_counter() - t)
-            if full.edge_set() != graph.edge_set():
-                raise AssertionError(f"local update differs from a rebuild at n={n}")
-        rows.append(
-            {
-                "objects": n,
-                "voxels": int(sum(len(o.voxels) for o in objs.values())),
-                "full_build_s": round(full_s, 4),
-                "local_update_s": round(float(np.median(local)), 4),
-                "rebuild_after_change_s": round(float(np.median(rebuild)), 4),
-                "speedup": round(float(np.median(rebuild) / max(np.median(local), 1e-9)), 1),
-            }
-        )
-        log.info("relations bench speed: %s", rows[-1])
-    return rows
-
-
-def score_local_sga(
-    cfg: Config, rooms: list[str], trials: int, seed: int, work_dir: Path | None
-) -> dict[str, Any] | None:
-    """Local SGA per level from the change benchmark's trials (None when ``trials`` is 0)."""
-    if trials <= 0:
-        return None
-    from dovsg.eval.change_bench import run_change_bench
-
-    res = run_change_bench(
-        cfg,
-        rooms,
-        ["minor", "appearance", "positional"],
-        trials,
-        frames=60,
-        width=320,
-        height=240,
-        seed=seed,
-        work_dir=work_dir,
-        progress=lambda m: log.info("relations bench sga: %s", m),
-        keyframe_stride=1,
-    )
-    return _sga_block(res, rooms)
-
-
-def _sga_block(res: dict[str, Any], rooms: list[str]) -> dict[str, Any]:
-    return {
-        "sga": res["local_sga"],
-        "trials": res["trials"],
-        "rooms": rooms,
-        "scda": res["scda"],
-        "per_trial": [
-            {k: r[k] for k in ("room", "level", "trial", "sga") if k in r} for r in res["records"]
-        ],
-    }
-
-
-def local_sga_of_changes(path: Path) -> dict[str, Any]:
-    """The local SGA a ``dovsg bench changes`` result holds (the same trials and updates; the
-    relations benchmark then need not run them again)."""
-    import json
-
-    from dovsg.errors import DatasetError
-
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-        res = doc.get("results", doc)
-        block = _sga_block(res, list(res["rooms"]))
-    except (OSError, ValueError, KeyError, AttributeError) as exc:
-        raise DatasetError(path, f"not a bench changes result with local SGA ({exc})") from None
-    block["source"] = str(path)
-    block["source_git"] = doc.get("machine", {}).get("git") if isinstance(doc, dict) else None
-    return block
 
 
 def _strip(scores: dict[str, dict[str, Any]] | None) -> dict[str, dict[str, Any]] | None:
