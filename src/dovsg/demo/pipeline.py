@@ -27,9 +27,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
-
 from dovsg.config import Config
+from dovsg.demo.outputs import markdown_summary, pictures, recording
+from dovsg.demo.scoring import (
+    applied_row,
+    by_robot,
+    gt_labels,
+    map_quality,
+    name_map_parents,
+    name_parents,
+    observed_folders,
+    picked,
+    score_changes,
+    version_row,
+)
 from dovsg.errors import DovsgError
 from dovsg.fsutil import atomic_write_json
 from dovsg.runs import RunRecorder, machine_info
@@ -158,7 +169,7 @@ def run_demo(
             indices = list(range(0, len(reader), stride))
             _, mapping = init_memory(reader, mem_dir, cfg, "oracle", indices)
             doc["mapping"] = {k: v for k, v in mapping.items() if k != "seconds"}
-            doc["quality"] = _map_quality(reader, indices, MemoryStore(mem_dir), cfg)
+            doc["quality"] = map_quality(reader, indices, MemoryStore(mem_dir), cfg)
     except Exception as exc:
         rec.finish(status="failed", extra={"error": f"{type(exc).__name__}: {exc}"})
         raise
@@ -182,8 +193,8 @@ def run_demo(
             "trial": str(scenario.trial_dir.relative_to(rec.path)),
             **scenario.choice,
         }
-        doc["changes"]["applied"] = _name_parents(
-            [_applied_row(e) for e in scenario.applied], _gt_labels(sim_dir, scenario)
+        doc["changes"]["applied"] = name_parents(
+            [applied_row(e) for e in scenario.applied], gt_labels(sim_dir, scenario)
         )
 
     execution = Execution(mode="none", note="no scenario to execute")
@@ -214,29 +225,29 @@ def run_demo(
     store = MemoryStore(mem_dir)
     history = store.history()
     reports = [h.report if h.version > 1 else None for h in history]
-    doc["memory"]["versions"] = [_version_row(h) for h in history]
-    doc["changes"]["detected"] = _name_map_parents(detected_changes(reports), store)
-    own = _picked(execution.episode)  # the robot's own doing is no scene change
+    doc["memory"]["versions"] = [version_row(h) for h in history]
+    doc["changes"]["detected"] = name_map_parents(detected_changes(reports), store)
+    own = picked(execution.episode)  # the robot's own doing is no scene change
     for row in doc["changes"]["detected"]:
-        if _by_robot(own, row["object"], row["version"]):
+        if by_robot(own, row["object"], row["version"]):
             row["by_robot"] = True
     with stages.run("changes", "scoring the detected changes against the applied", fatal=False):
         if scenario is not None and len(history) > 1:
-            folders = _observed_folders(rec.path / "robot")
+            folders = observed_folders(rec.path / "robot")
             if any(str(scenario.observations) in h.message for h in history):
                 folders += [p for p in sorted(scenario.observations.iterdir()) if p.is_dir()]
-            doc["changes"]["score"] = _score_changes(
+            doc["changes"]["score"] = score_changes(
                 reader, indices, scenario, folders, store, [r for r in reports if r], cfg, own
             )
     changed = {d["object"] for d in doc["changes"]["detected"]}
     with stages.run("pictures", "pictures: top view, changes, scene graphs", fatal=False):
-        doc["pictures"] = _pictures(rec.path, store, scenario, execution, changed, cfg)
+        doc["pictures"] = pictures(rec.path, store, scenario, execution, changed, cfg)
     with stages.run("recording", "rerun recording (.rrd)", fatal=False):
         if opt.recording:
-            doc["recording"] = _recording(rec.path, store, execution, scenario, reports).name
+            doc["recording"] = recording(rec.path, store, execution, scenario, reports).name
     doc["failures"] = list(stages.failures) + execution.failures()
     doc["status"] = overall_status(doc["tasks"], doc["failures"])
-    doc["summary"] = _summary(doc)
+    doc["summary"] = markdown_summary(doc)
     with stages.run("report", "writing report.json and report.md", fatal=True):
         doc["timings_s"] = {k: round(v, 2) for k, v in rec.timings.items()}
         doc["machine"] = machine_info()
@@ -261,233 +272,3 @@ def _execute(scenario: Any, mem_dir: Path, run: Path, cfg: Config, opt: DemoOpti
     if not opt.execute:
         return Execution(mode="scripted", note="the executor was switched off (--no-execute)")
     return execute_instruction(scenario, mem_dir, run / "robot", cfg, opt.seed)
-
-
-def _map_quality(reader: Any, indices: list[int], store: Any, cfg: Config) -> dict[str, Any]:
-    from dovsg.eval.mapping_quality import ground_truth_instances, score_map
-
-    views = ((reader.frame(i), reader.gt_instance_mask(i)) for i in indices)
-    truth = ground_truth_instances(views, reader.gt_instances, cfg)
-    return score_map(store.load(1, keyframes=False).objects, truth).as_dict()
-
-
-def _applied_row(e: dict[str, Any]) -> dict[str, Any]:
-    keep = ("object", "label", "kind", "level", "old_parent", "new_parent", "distance_m")
-    row = {k: e.get(k) for k in keep if k in e}
-    for k in ("old_pose", "new_pose"):
-        if e.get(k) is not None:
-            row[k.replace("pose", "xyz")] = np.round(np.asarray(e[k])[:3, 3], 3).tolist()
-    return row
-
-
-def _picked(episode: dict[str, Any] | None) -> dict[str, int]:
-    """Memory id -> the memory version its pick-up wrote, for each object a Pick up of the
-    episode took hold of."""
-    out: dict[str, int] = {}
-    for sub in (episode or {}).get("subtasks", []):
-        if sub.get("action") != "Pick up":
-            continue
-        for a in sub.get("attempts", []):
-            upd = a.get("detail", {}).get("memory_update") or {}
-            version = upd.get("held_version") or upd.get("version")
-            if a.get("ok") and a.get("target_id") and version is not None:
-                out.setdefault(str(a["target_id"]), int(version))
-    return out
-
-
-def _by_robot(own: dict[str, int], obj: str, version: int | None) -> bool:
-    return obj in own and version is not None and int(version) >= own[obj]
-
-
-def _name_parents(rows: list[dict[str, Any]], names: dict[str, str]) -> list[dict[str, Any]]:
-    """Change rows with ``old_parent_label`` / ``new_parent_label`` where the id is known."""
-    for row in rows:
-        for side in ("old", "new"):
-            label = names.get(str(row.get(f"{side}_parent")))
-            if label is not None:
-                row[f"{side}_parent_label"] = label
-    return rows
-
-
-def _gt_labels(sim_dir: Path, scenario: Any) -> dict[str, str]:
-    """The simulator's node ids -> labels, before and after the changes."""
-    from dovsg.demo.scenario import read_json
-
-    out: dict[str, str] = {}
-    for path in (sim_dir / "gt" / "scene_graph.json", scenario.change_dir / "scene_graph.json"):
-        if path.is_file():
-            out.update({str(n["id"]): str(n["label"]) for n in read_json(path).get("nodes", [])})
-    return out
-
-
-def _name_map_parents(rows: list[dict[str, Any]], store: Any) -> list[dict[str, Any]]:
-    """Detected change rows with their parents' labels as the memory had them: the old
-    parent's in the version before the change, the new parent's in the version with it."""
-    labels: dict[int, dict[str, str]] = {}
-
-    def names(version: int) -> dict[str, str]:
-        if version not in labels:
-            labels[version] = {o.id: o.label for o in store.load(version, keyframes=False).objects}
-        return labels[version]
-
-    for row in rows:
-        v = row.get("version")
-        if v is None:
-            continue
-        for side, at in (("old", int(v) - 1), ("new", int(v))):
-            label = names(at).get(str(row.get(f"{side}_parent"))) if at >= 1 else None
-            if label is not None:
-                row[f"{side}_parent_label"] = label
-    return rows
-
-
-def _version_row(h: Any) -> dict[str, Any]:
-    rep = h.report or {}
-    return {
-        "version": h.version,
-        "created": h.created,
-        "message": h.message,
-        "objects": h.counts.get("objects"),
-        "edges": h.counts.get("edges"),
-        "keyframes": h.counts.get("keyframes"),
-        "changes": len(rep.get("changes", [])) if h.version > 1 else 0,
-    }
-
-
-def _observed_folders(robot_dir: Path) -> list[Path]:
-    """The executor's observation folders (each a scan folder with ground-truth masks)."""
-    if not robot_dir.is_dir():
-        return []
-    return [p for p in sorted(robot_dir.glob("obs_*")) if (p / "scan.json").is_file()]
-
-
-def _score_changes(
-    reader: Any,
-    indices: list[int],
-    scenario: Any,
-    observed: list[Path],
-    store: Any,
-    reports: list[dict[str, Any]],
-    cfg: Config,
-    own: dict[str, int] | None = None,
-) -> dict[str, Any]:
-    """Detected / missed / false as ``dovsg bench changes`` counts them (over all updates);
-    the objects after are matched to the instances the ``observed`` folders saw. Changes of
-    an object in ``own`` from the version its pick-up wrote on (the update takes a held
-    object out of the map, then puts it where it was placed) are not scored."""
-    from dovsg.eval.change_detection import match_objects, score_update
-    from dovsg.io import open_dataset
-
-    size = cfg.voxel.size_m
-    before = _truth(reader, indices, size)
-    after: dict[str, Any] = {}
-    for obs in observed:
-        r = open_dataset(obs)
-        for name, vs in _truth(r, range(len(r)), size).items():
-            after[name] = vs if name not in after else after[name].union(vs)
-    old_match = match_objects(store.load(1, keyframes=False).objects, before)
-    new_match = match_objects(store.load(keyframes=False).objects, after)
-    reported = [
-        c
-        for rep in reports
-        for c in rep.get("changes", [])
-        if not _by_robot(own or {}, c["object"], rep.get("version_to"))
-    ]
-    return score_update(reported, scenario.applied, old_match, new_match).to_dict()
-
-
-def _truth(reader: Any, indices: Any, size: float) -> dict[str, Any]:
-    """The simulator's instances as voxel sets, from the frames' ground-truth masks."""
-    from dovsg.eval.change_detection import instance_voxels
-
-    names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
-    return instance_voxels(
-        (reader.frame(i) for i in indices),
-        (reader.gt_instance_mask(i) for i in indices),
-        names,
-        size,
-    )
-
-
-def _pictures(
-    run: Path, store: Any, scenario: Any, execution: Any, changed: set[str], cfg: Config
-) -> dict[str, str]:
-    from dovsg.viz.graph_plot import plot_graph
-    from dovsg.viz.topview import plot_top_view
-
-    first = store.load(1, keyframes=False)
-    last = store.load(keyframes=False)
-    arrows = []
-    if scenario is not None:
-        for e in scenario.applied:
-            if e.get("old_pose") is not None and e.get("new_pose") is not None:
-                a, b = np.asarray(e["old_pose"])[:3, 3], np.asarray(e["new_pose"])[:3, 3]
-                arrows.append((a[:2].tolist(), b[:2].tolist(), f"{e['label']} ({e['level']})"))
-    out = {
-        "top_view": plot_top_view(
-            last.objects,
-            run / "top_view.png",
-            title=f"memory v{last.version}: robot path, observation stops, changes",
-            highlight=changed,
-            path_xy=execution.path_xy,
-            stops_xy=execution.stops_xy,
-            arrows=arrows,
-        ).name,
-        "changes": plot_top_view(
-            first.objects,
-            run / "changes.png",
-            title="memory v1 with the simulator's changes (blue) and the detected (red)",
-            highlight=changed,
-            arrows=arrows,
-        ).name,
-        "graph_before": plot_graph(
-            first.graph, run / "graph_before.png", title="scene graph v1", highlight=changed
-        ).name,
-        "graph_after": plot_graph(
-            last.graph,
-            run / "graph_after.png",
-            title=f"scene graph v{last.version}",
-            highlight=changed,
-        ).name,
-    }
-    return out
-
-
-def _recording(
-    run: Path,
-    store: Any,
-    execution: Any,
-    scenario: Any,
-    reports: list[dict[str, Any] | None],
-) -> Path:
-    from dovsg.viz.recording import VersionView, write_recording
-
-    last = store.load()
-    frames = [k.to_frame(i) for i, k in enumerate(last.keyframes)]
-    views = []
-    for v, rep in zip(store.versions(), reports, strict=True):
-        snap = store.load(v, keyframes=False)
-        hot = {c["object"] for c in (rep or {}).get("changes", [])}
-        views.append(VersionView(v, list(snap.objects), snap.graph, hot))
-    path = None if execution.path_xy is None else _lift(execution.path_xy, 0.05)
-    stops = None if execution.stops_xy is None else _lift(execution.stops_xy, 0.05)
-    return write_recording(
-        run / "recording.rrd", frames, views, path_xyz=path, stops_xyz=stops, application_id="dovsg"
-    )
-
-
-def _lift(xy: Any, z: float) -> np.ndarray:
-    a = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-    return np.c_[a, np.full(len(a), z)]
-
-
-def _summary(doc: dict[str, Any]) -> str:
-    tasks = doc.get("tasks", [])
-    done = sum(1 for t in tasks if t["ok"])
-    score = doc["changes"].get("score")
-    det = f"{len(score['detected'])}/{len(score['truth'])}" if score else "not scored"
-    ran = any(t["ok"] is not None for t in tasks)
-    head = f"{done} of {len(tasks)} tasks succeeded" if ran else "the tasks were not executed"
-    return (
-        f"{head}; scene changes detected {det}; memory versions {len(doc['memory']['versions'])}."
-    )
