@@ -11,10 +11,17 @@
   the release let parts overlap their parent, but a handle's voxels must be the handle's for
   grasping and for the ground truth, and the evidence rule keeps them with the handle.
 - :func:`filter_objects` drops objects under the voxel and detection minimums.
+
+In a memory update (ours) the objects taken from the memory come with their stored voxel
+counts (``stored``: id -> the voxels as loaded). The two clean-ups then weigh what the
+current views observed above what the stored views did: ownership ranks claims by the views
+of this update first, and box containment never joins a stored object with one made from the
+current views. Without ``stored`` (the initial mapping) both behave exactly as before.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, MutableMapping
 from typing import Any
 
 import numpy as np
@@ -136,7 +143,7 @@ def box_containment(
     return float(inter) / smaller if smaller > 0 else 0.0
 
 
-def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
+def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig, containment: bool = True) -> float:
     """Object-object similarity: the association score with a symmetric overlap.
 
     With ``merge_containment`` > 0 (ours), a pair where the smaller object's box lies at least
@@ -144,6 +151,7 @@ def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
     opposite sides share only an edge of voxels, yet one piece sits inside the whole's box.
     Containment only counts for labels that agree closely (``merge_containment_min_text``):
     objects on a shelf lie inside its box, and a looser gate lets the shelf swallow them.
+    ``containment=False`` scores the voxel overlap alone.
     """
     if a.is_part != b.is_part or not len(a.voxels) or not len(b.voxels):
         return -np.inf
@@ -157,7 +165,7 @@ def pair_score(a: MapObject, b: MapObject, cfg: MappingConfig) -> float:
         float(b.voxels.has_neighbour(a.voxels, r).mean()),
     )
     same_kind = text is None or text >= cfg.merge_containment_min_text
-    if cfg.merge_containment > 0 and geo < 1.0 and same_kind:
+    if containment and cfg.merge_containment > 0 and geo < 1.0 and same_kind:
         inside = box_containment(voxel_extent(a.voxels), voxel_extent(b.voxels))
         if inside >= cfg.merge_containment:
             geo = 1.0
@@ -178,14 +186,37 @@ def _overlapping_pairs(objs: list[MapObject], margin: float) -> list[tuple[int, 
     return list(zip(i.tolist(), j.tolist(), strict=True))
 
 
-def merge_similar(omap: ObjectMap, cfg: MappingConfig) -> int:
-    """Merge pairs scoring > ``merge_threshold`` until none is left; returns merges done."""
+def merge_similar(
+    omap: ObjectMap,
+    cfg: MappingConfig,
+    stored: MutableMapping[str, VoxelSet] | None = None,
+    movable_extent_m: float = np.inf,
+) -> int:
+    """Merge pairs scoring > ``merge_threshold`` until none is left; returns merges done.
+
+    With ``stored`` (a memory update, ours), a pair of one stored object up to
+    ``movable_extent_m`` large and one made from the current views is scored without box
+    containment: association has just compared that new object with the stored one on this
+    update's own views and kept it apart, and an object moved a few centimetres still lies
+    inside its old box, so containment would fold the moved copy back into the stale one.
+    Furniture does not wander: a wardrobe's side seen for the first time still joins it.
+    ``stored`` follows the merges (the kept object holds the stored counts of both).
+    """
     merges = 0
+    stored = stored if stored is not None else {}
+
+    def containment(a: MapObject, b: MapObject) -> bool:
+        if (a.id in stored) == (b.id in stored):
+            return True
+        lo, hi = voxel_extent((a if a.id in stored else b).voxels)
+        return float(np.max(hi - lo)) > movable_extent_m
+
     while True:
         objs = [o for o in omap if len(o.voxels)]
         margin = cfg.nn_radius_voxels * (objs[0].voxels.size if objs else 0.0)
         scored = [
-            (pair_score(objs[i], objs[j], cfg), i, j) for i, j in _overlapping_pairs(objs, margin)
+            (pair_score(objs[i], objs[j], cfg, containment(objs[i], objs[j])), i, j)
+            for i, j in _overlapping_pairs(objs, margin)
         ]
         scored = [t for t in scored if t[0] > cfg.merge_threshold]
         if not scored:
@@ -199,17 +230,41 @@ def merge_similar(omap: ObjectMap, cfg: MappingConfig) -> int:
             keep, gone = (a, b) if a.n_detections >= b.n_detections else (b, a)
             absorb(keep, gone)
             omap.remove(gone.id)
+            if gone.id in stored:
+                gone_counts = stored.pop(gone.id)
+                mine = stored.get(keep.id)
+                stored[keep.id] = gone_counts if mine is None else mine.union(gone_counts)
             used.update((i, j))
             merges += 1
 
 
-def resolve_ownership(omap: ObjectMap, ties: str = "detections") -> int:
+def present_counts(obj: MapObject, stored: VoxelSet | None) -> NDArray[np.int64]:
+    """Per voxel of ``obj``: the views that saw it in it beyond its ``stored`` counts (all of
+    them for an object without stored counts)."""
+    counts = np.asarray(obj.voxels.counts, dtype=np.int64)
+    if stored is None or not len(stored):
+        return counts
+    found, idx = sorted_lookup(stored.keys, obj.voxels.keys)
+    before = np.where(found, stored.counts[np.where(found, idx, 0)], 0)
+    return np.clip(counts - before, 0, None)
+
+
+def resolve_ownership(
+    omap: ObjectMap, ties: str = "detections", stored: Mapping[str, VoxelSet] | None = None
+) -> int:
     """One owner per voxel: the object that observed it most; returns voxels taken away.
 
     Ties (equal views) go to the object with most detections (``ties="detections"``, the
     evidence rule) or to the smaller object (``"smaller"``, ours): a big mask that covers a
     small object's pixels (a shelf behind a bottle, each seen once) is the common error, while
     a small mask can only take a small object's worth of its neighbour.
+
+    With ``stored`` (a memory update, ours), the copies of one label, stored and new, rank
+    their claims by the views of this update first (:func:`present_counts`) and by all views
+    only on a tie: where a phone moved a few centimetres, the scan's nine views of its old
+    voxels outvoted the stop's two of the new copy, which kept 61 of its 173 voxels. Other
+    objects claim with all their views, as in a scan: a remote found on a bed does not take
+    the bed's voxels its mask bled onto. Without ``stored`` the order is the evidence rule's.
     """
     if ties not in ("detections", "smaller"):
         raise ValueError(f"unknown ownership tie rule {ties!r}; known: detections, smaller")
@@ -223,8 +278,16 @@ def resolve_ownership(omap: ObjectMap, ties: str = "detections") -> int:
     else:
         second = np.concatenate([np.full(len(o.voxels), -o.n_detections) for o in objs])
     counts = np.concatenate([o.voxels.counts for o in objs])
-    # sort by key, then most observations of the voxel, then the tie rule, then order
-    order = np.lexsort((owner, second, -counts, keys))
+    stored = stored or {}
+    twins = {o.label for o in objs if o.id in stored} & {
+        o.label for o in objs if o.id not in stored
+    }
+    present = np.concatenate(
+        [present_counts(o, stored.get(o.id)) if o.label in twins else o.voxels.counts for o in objs]
+    )
+    # sort by key, then most observations of the voxel now, then in all, then the tie rule,
+    # then order
+    order = np.lexsort((owner, second, -counts, -present, keys))
     k = keys[order]
     first = np.concatenate(([True], k[1:] != k[:-1]))
     losers = order[~first]

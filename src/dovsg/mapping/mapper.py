@@ -4,7 +4,10 @@ Per frame: drop the robot's and the held object's pixels, lift every detection t
 voxels, score it against the map objects whose boxes it touches, and fuse it into its best
 match or start a new object. Every ``max(20, N / 5)`` frames (N = the scan's frame count when
 known) all objects are denoised. ``finalize`` merges similar objects, resolves voxel
-ownership, denoises once more and filters by voxel and detection counts.
+ownership, denoises once more and filters by voxel and detection counts. A memory update
+builds it with ``present_first=True``: the objects it starts from are stored ones, and the
+final clean-ups weigh the update's own views above the stored ones (see
+:mod:`dovsg.mapping.fusion`).
 
 Bad input never raises: a frame without a pose or valid depth, an empty or wrong-size mask,
 NaN/inf features or a non-finite score is skipped and counted in :attr:`Mapper.warnings`
@@ -22,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import Config
+from dovsg.geometry.voxels import VoxelSet
 from dovsg.mapping.association import ObjectTable, greedy_assign, score_matrix
 from dovsg.mapping.fusion import (
     denoise_object,
@@ -80,6 +84,7 @@ class Mapper:
         config: Config,
         object_map: ObjectMap | None = None,
         expected_frames: int | None = None,
+        present_first: bool = False,
     ) -> None:
         self.config = config
         self.cfg = config.mapping
@@ -94,6 +99,10 @@ class Mapper:
         self._dirty: set[str] = set(self.map.ids())
         self._parts = set(config.classes.parts)
         self._floor_like = set(config.classes.floor_like)
+        # the stored voxel counts of the objects an update starts from (None: a scan)
+        self._stored: dict[str, VoxelSet] | None = (
+            {o.id: o.voxels for o in self.map} if present_first else None
+        )
 
     # ---- bookkeeping ------------------------------------------------------------------
     def _warn(self, reason: str, report: FrameReport, detail: str, detections: int = 1) -> None:
@@ -250,9 +259,12 @@ class Mapper:
         need = self.cfg.min_detections if min_detections is None else min_detections
         # halo voxels (a mask bleeding onto its neighbour) go to the object that saw them most
         # before merging, so they cannot make a mug look like part of its table
-        moved = resolve_ownership(self.map, self.cfg.ownership_ties)
-        merges = merge_similar(self.map, self.cfg)
-        moved += resolve_ownership(self.map, self.cfg.ownership_ties)
+        stored = self._stored
+        moved = resolve_ownership(self.map, self.cfg.ownership_ties, stored)
+        # a stored object that may have moved keeps its moved copy apart (furniture does not)
+        movable = self.config.change.reid_unseen_max_extent_m
+        merges = merge_similar(self.map, self.cfg, stored, movable)
+        moved += resolve_ownership(self.map, self.cfg.ownership_ties, stored)
         self.denoise(everything=True)
         removed = filter_objects(self.map, self.cfg.min_voxels, need)
         self._extents.clear()
