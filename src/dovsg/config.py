@@ -578,6 +578,13 @@ class ChangeConfig:
         "... and at least this share of the object's largest extent (a 30 cm box on a shelf "
         "seen from its other side 'moved' 5.5 cm in 5 of 60 kitchen trials)",
     )
+    moved_copy_min_removed: int = param(
+        10,
+        "ours: bench changes",
+        "a stored object touching a new one of its kind moved to it only when the views saw "
+        "through at least this many of its voxels (mapping.min_voxels, the smallest object: "
+        "a salt shaker in place lost 3 to noise, a lotion moved 5 cm 28)",
+    )
     in_place_tolerance_m: float = param(
         0.03, "ours", "a stored voxel is measured in place when a view's depth there is this close"
     )

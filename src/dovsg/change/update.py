@@ -69,10 +69,12 @@ from dovsg.change.update_rules import (
     join_partly_moved,
     keep_measured_in_place,
     merge_new_duplicates,
+    moved_copies,
     observed_in_place_shares,
     restore_merged,
     seen_empty_shares,
     split_local,
+    undo_coherent_nudges,
 )
 from dovsg.config import Config
 from dovsg.errors import DovsgError
@@ -142,7 +144,7 @@ def update_objects(
     # the mapper works on those, so fusion costs what the stop saw, not the map size (ours)
     local, far = split_local(removal.objects, views, lift_cfg)
     local_before = set(local.ids())
-    mapper = Mapper(lift_cfg, object_map=local, expected_frames=len(views))
+    mapper = Mapper(lift_cfg, object_map=local, expected_frames=len(views), present_first=True)
     before = set(mapper.map.ids()) | set(far.ids())
     t_perc = 0.0
     for view, det_fn in zip(views, per_view, strict=True):
@@ -156,18 +158,29 @@ def update_objects(
         new_map.add(obj)
     t2 = time.perf_counter()
     created = [oid for oid in new_map.ids() if oid not in before]
-    created = [c for c in created if not absorb_duplicate(new_map, c, before, cfg)]
+    # a stored object the views saw through in part and did not re-detect is not confirmed
+    # where it was: what the views found on or beside it is not that object seen again (no
+    # fold), it may be where it went (re-identified below; ours, see partly_gone)
+    leaving = {o.id for o in partly_gone(objects, new_map, removal, cfg.change)}
+    confirmed = before - leaving
+    created = [c for c in created if not absorb_duplicate(new_map, c, confirmed, cfg)]
     created = merge_new_duplicates(new_map, created, cfg)
-    lost = [o for o in objects if o.id not in new_map]
+    # a new object touching a stored one of its kind that the views saw leave is that object
+    # moved a few centimetres (ours, see moved_copies)
+    nudged = moved_copies(new_map, created, objects, removal, views, cfg)
+    lost = [o for o in objects if o.id not in new_map and o.id not in nudged.values()]
     lost += [h for h in held if h.id not in new_map and h.id not in objects]
-    renames = reidentify(lost, [new_map[c] for c in created], cfg.change)
+    renames = reidentify(lost, [new_map[c] for c in created if c not in nudged], cfg.change)
+    renames.update(nudged)
     slid = reidentify_slid_parts(
         [o for o in lost if o.id not in renames.values()],
         [new_map[c] for c in created if c not in renames],
         cfg.change,
     )
     renames.update(slid)
-    created = [c for c in created if c in renames or not absorb_resighted(new_map, c, before, cfg)]
+    created = [
+        c for c in created if c in renames or not absorb_resighted(new_map, c, confirmed, cfg)
+    ]
     # how much of each new object's place the stored views saw empty: an object there now
     # appeared; one whose place no stored view saw was only found (no evidence of a change)
     th = RemovalThresholds.of(cfg)
@@ -178,7 +191,7 @@ def update_objects(
     ]
     # an object that lost part of its voxels with a new one of its kind beside it moved in
     # part (an opened drawer's front): the new piece joins it (ours)
-    joined = join_partly_moved(new_map, objects, appeared, removal, cfg)
+    joined = join_partly_moved(new_map, objects, appeared, removal, cfg, leaving)
     for cid in joined:
         created.remove(cid)
         appeared.remove(cid)
@@ -202,12 +215,19 @@ def update_objects(
     # through, the rest hidden behind its bowl's rim) left in part: it is as lost as a deleted
     # one when a new object of its kind appeared (ours, see partly_gone)
     partly = partly_gone(objects, new_map, removal, cfg.change)
-    for group, cosine in (
-        (partly, cfg.change.reid_visual_min),
-        (unseen, cfg.change.reid_unseen_visual_min),
-        ([o for o in unseen if label_count[o.label] == 1], cfg.change.reid_unique_visual_min),
+    for group, cosine, among in (
+        # seen through in part: the views saw it leave, so a new object of its kind is where
+        # it went whether or not the stored views saw that place empty (a moved copy overlaps
+        # the old place)
+        (partly, cfg.change.reid_visual_min, pending),
+        (unseen, cfg.change.reid_unseen_visual_min, appeared),
+        (
+            [o for o in unseen if label_count[o.label] == 1],
+            cfg.change.reid_unique_visual_min,
+            appeared,
+        ),
     ):
-        rest = [new_map[c] for c in appeared if c not in renames and c in new_map]
+        rest = [new_map[c] for c in among if c not in renames and c in new_map]
         free = [o for o in group if o.id in new_map]
         strict = replace(cfg.change, reid_visual_min=cosine)
         for new_id, old_id in reidentify(free, rest, strict).items():
@@ -245,6 +265,10 @@ def update_objects(
         if old_id in new_map:  # a partly seen-through one: its stale rest goes
             new_map.remove(old_id)
     renames.update(lone)
+    # several stored objects found a few centimetres off by one translation: the stop's pose
+    # is off, not each object nudged (ours, see undo_coherent_nudges)
+    if undo_coherent_nudges(new_map, renames, leaving | set(nudged.values()), objects, cfg):
+        created = [c for c in created if c in new_map or c in renames]
     rename(new_map, renames)
     # pieces of a re-identified object under another label (a banana's tip called plantain)
     folded = set(fold_fragments(new_map, created, set(renames.values()), cfg))
