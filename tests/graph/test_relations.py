@@ -290,3 +290,35 @@ def test_handle_left_at_a_closed_drawer_place_never_belongs_to_what_lies_in_the_
     # a larger object that near wins (a handle belongs to the largest share, ties to the closer)
     big = MapObject("pad", "toy box", box_voxels((0.05, 0.1, 0.10), (0.35, 0.30, 0.26), v))
     assert build_graph([objs[0], objs[1], big]).parent("h") == "pad"
+
+
+def test_handle_before_a_drawer_whose_front_no_view_saw_belongs_to_it_by_its_box() -> None:
+    # a drawer pulled out, seen from above: its bottom board and side walls, no front; its
+    # handle, re-detected 3 cm before the drawer's box at the top, is 20 cm above the board
+    # and 15 cm from either wall (no drawer voxel within belong_radius_m), inside the box of
+    # the cabinet the drawer came out of only when that box is padded far beyond it
+    from dovsg.graph.relations import RULE_BELONG_BOX
+
+    v = 0.01
+    board = box_voxels((0.0, 0.05, 0.08), (0.4, 0.40, 0.10), v)
+    walls = box_voxels((0.0, 0.05, 0.08), (0.02, 0.40, 0.29), v).union(
+        box_voxels((0.38, 0.05, 0.08), (0.4, 0.40, 0.29), v)
+    )
+    handle = box_voxels((0.15, 0.02, 0.27), (0.27, 0.04, 0.29), v)
+    cabinet = box_voxels((-0.05, 0.30, 0.0), (0.45, 0.80, 0.60), v, surface=True)
+    objs = [
+        MapObject("d", "drawer", board.union(walls), is_part=True),
+        MapObject("h", "handle", handle, is_part=True),
+        MapObject("c", "cabinet", cabinet),
+    ]
+    g = build_graph(objs)
+    assert (g.parent("h"), g.edges["h"].relation) == ("d", Relation.BELONG)
+    assert g.edges["h"].rule == RULE_BELONG_BOX
+    # with the drawer gone the handle is no part of the cabinet (its box holds no handle voxel
+    # within the radius) and is placed as any object
+    g = build_graph([objs[1], objs[2]])
+    assert g.edges["h"].relation is not Relation.BELONG
+    # a handle with a drawer voxel near keeps the voxel rule
+    near = box_voxels((0.15, 0.06, 0.12), (0.27, 0.08, 0.14), v)
+    g = build_graph([objs[0], MapObject("h", "handle", near, is_part=True), objs[2]])
+    assert g.parent("h") == "d" and g.edges["h"].rule != RULE_BELONG_BOX

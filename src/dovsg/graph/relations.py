@@ -56,6 +56,7 @@ from dovsg.mapping.objects import MapObject
 from dovsg.types import FLOOR_ID, Edge, Relation
 
 RULE_BELONG = "part-share"
+RULE_BELONG_BOX = "part-box"
 RULE_INSIDE = "hull"
 RULE_SUPPORT = "support"
 RULE_FLOOR = "floor"
@@ -255,8 +256,36 @@ class RelationRules:
             if best is None or key < best:
                 best, best_id = key, cid
         if best_id is None:
-            return None
+            return self._box_owner(oid, version) if info.is_leaf_part else None
         return Edge(oid, best_id, Relation.BELONG, RULE_BELONG, version)
+
+    def _box_owner(self, oid: str, version: int) -> Edge | None:
+        """The owner of a leaf part no voxel of which lies near another object's (ours): the
+        tightest larger non-part-leaf box that holds most of its voxels within the radius.
+
+        A pulled-out drawer seen from above shows its inside and bottom, not its front: the
+        handle on the front is re-detected 3 cm before the drawer's box, but its nearest drawer
+        voxels (the bottom, the side walls) are 20-30 cm away, and it was placed on the floor.
+        """
+        info = self.infos[oid]
+        radius = self.cfg.belong_radius_m
+        pts = self.shape(oid).centres
+        best: tuple[float, int, tuple[int, int, int, str]] | None = None
+        best_id = None
+        for cid in self._near_3d(oid, radius):
+            c = self.infos[cid]
+            if c.is_leaf_part or not c.box_cells > info.box_cells:
+                continue
+            lo, hi = np.asarray(c.lo) - radius, np.asarray(c.hi) + radius
+            share = float(np.all((pts >= lo) & (pts <= hi), axis=1).mean())
+            if share <= 0.5:
+                continue
+            key = (-share, c.box_cells, c.rank)
+            if best is None or key < best:
+                best, best_id = key, cid
+        if best_id is None:
+            return None
+        return Edge(oid, best_id, Relation.BELONG, RULE_BELONG_BOX, version)
 
     def use_owners(self, owner_edges: Mapping[str, Edge]) -> None:
         """Cluster ranks from the belong edges: an owner ranks as its lowest non-leaf part.
