@@ -123,15 +123,15 @@ def score_changes(
     the objects after are matched to the instances the ``observed`` folders saw. Changes of
     an object in ``own`` from the version its pick-up wrote on (the update takes a held
     object out of the map, then puts it where it was placed) are not scored."""
-    from dovsg.eval.change_detection import match_objects, score_update
+    from dovsg.eval.change_detection import match_objects, reader_instance_voxels, score_update
     from dovsg.io import open_dataset
 
     size = cfg.voxel.size_m
-    before = instance_truth(reader, indices, size)
+    before = reader_instance_voxels(reader, indices, size)
     after: dict[str, Any] = {}
     for obs in observed:
         r = open_dataset(obs)
-        for name, vs in instance_truth(r, range(len(r)), size).items():
+        for name, vs in reader_instance_voxels(r, range(len(r)), size).items():
             after[name] = vs if name not in after else after[name].union(vs)
     old_match = match_objects(store.load(1, keyframes=False).objects, before)
     new_match = match_objects(store.load(keyframes=False).objects, after)
@@ -142,16 +142,3 @@ def score_changes(
         if not by_robot(own or {}, c["object"], rep.get("version_to"))
     ]
     return score_update(reported, scenario.applied, old_match, new_match).to_dict()
-
-
-def instance_truth(reader: Any, indices: Any, size: float) -> dict[str, Any]:
-    """The simulator's instances as voxel sets, from the frames' ground-truth masks."""
-    from dovsg.eval.change_detection import instance_voxels
-
-    names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
-    return instance_voxels(
-        (reader.frame(i) for i in indices),
-        (reader.gt_instance_mask(i) for i in indices),
-        names,
-        size,
-    )

@@ -18,8 +18,8 @@ from dovsg.config import Config
 from dovsg.eval.benchio import markdown_table, single_thread_worker, work_folder
 from dovsg.eval.change_detection import (
     UpdateScore,
-    instance_voxels,
     match_objects,
+    reader_instance_voxels,
     scda,
     score_update,
     truth_for_memory,
@@ -33,16 +33,6 @@ PAPER = {"minor": 0.9537, "appearance": 0.9322, "positional": 0.9423}
 NEIGHBOUR_WEIGHT = 0.25
 """Weight of the one-voxel share in the matching rank (see ``match_objects``); the result also
 carries ``scda_sum_rank``, the same trials matched with weight 1 (the rule before)."""
-
-
-def _truth_of_reader(reader: Any, indices: Sequence[int], size: float) -> dict[str, Any]:
-    names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
-    return instance_voxels(
-        (reader.frame(i) for i in indices),
-        (reader.gt_instance_mask(i) for i in indices),
-        names,
-        size,
-    )
 
 
 def _trial_dir(run: Path, level: str, k: int, seed: int, cfg: Config) -> Path:
@@ -121,7 +111,9 @@ class _RoomState:
         self.snap = load_memory(room.memory, 1)
         self.reloc = relocaliser_for(self.snap, cfg)
         self.stored = [k.to_frame(i) for i, k in enumerate(self.snap.keyframes)]
-        self.scan_truth = _truth_of_reader(open_dataset(room.run), room.frames, cfg.voxel.size_m)
+        self.scan_truth = reader_instance_voxels(
+            open_dataset(room.run), room.frames, cfg.voxel.size_m
+        )
         self.old_match = match_objects(
             self.snap.objects,
             self.scan_truth,
@@ -173,7 +165,7 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
         new_truth: dict[str, Any] = {}
         for o in obs:
             r = open_dataset(o.folder)
-            for name, vs in _truth_of_reader(r, range(len(r)), size).items():
+            for name, vs in reader_instance_voxels(r, range(len(r)), size).items():
                 new_truth[name] = vs if name not in new_truth else new_truth[name].union(vs)
         new_match = match_objects(
             plan.update.objects, new_truth, prefer_exact=True, neighbour_weight=NEIGHBOUR_WEIGHT

@@ -53,6 +53,16 @@ def instance_voxels(
     return out
 
 
+def reader_instance_voxels(reader: Any, indices: Iterable[int], size: float) -> dict[str, VoxelSet]:
+    """:func:`instance_voxels` of a simulator scan or observation folder (its frames and
+    ground-truth instance masks at ``indices``)."""
+    idx = list(indices)
+    names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
+    return instance_voxels(
+        (reader.frame(i) for i in idx), (reader.gt_instance_mask(i) for i in idx), names, size
+    )
+
+
 def match_objects(
     objects: ObjectMap,
     truth: dict[str, VoxelSet],
@@ -216,6 +226,7 @@ __all__ = [
     "UpdateScore",
     "instance_voxels",
     "match_objects",
+    "reader_instance_voxels",
     "scda",
     "score_update",
     "truth_for_memory",
