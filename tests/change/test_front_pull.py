@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.change.detect import MOVED, Change
-from dovsg.change.update_rules import carry_parts, front_extent_pull, front_pull
+from dovsg.change.part_motion import carry_parts, front_extent_pull, front_pull
 from dovsg.config import Config
 from dovsg.graph.scene_graph import Node, SceneGraph
 from dovsg.mapping.objects import ObjectMap

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.change.detect import MOVED, REMOVED, Change
-from dovsg.change.update_rules import absorb_resighted, carry_parts
+from dovsg.change.part_motion import carry_parts
+from dovsg.change.update_rules import absorb_resighted
 from dovsg.config import Config
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.graph.scene_graph import Node, SceneGraph

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from dovsg.change.detect import MOVED, Change
+from dovsg.change.part_motion import carry_parts, opening_shift
 from dovsg.change.reid_pairs import reidentify_slid_parts
-from dovsg.change.update_rules import carry_parts, opening_shift
 from dovsg.config import Config
 from dovsg.geometry.voxels import VoxelSet
 from dovsg.mapping.objects import ObjectMap

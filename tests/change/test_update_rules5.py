@@ -8,9 +8,10 @@ from dataclasses import replace
 import numpy as np
 
 from dovsg.change.detect import MOVED, Change, detect_changes
+from dovsg.change.part_motion import carry_parts
 from dovsg.change.reid_pairs import found_elsewhere, partly_gone
 from dovsg.change.removal import RemovalOutcome
-from dovsg.change.update_rules import carry_parts, fold_fragments, join_partly_moved
+from dovsg.change.update_rules import fold_fragments, join_partly_moved
 from dovsg.config import Config
 from dovsg.mapping.objects import MapObject, ObjectMap
 from tests.change.test_update_rules import _box, drawer_with_handle

@@ -44,6 +44,7 @@ from dovsg.change.observations import (
     relocaliser_for,
     stop_reloc_config,
 )
+from dovsg.change.part_motion import carry_parts
 from dovsg.change.pose_check import coherent_motion, from_odometry, poorly_fitted, refine_stops
 from dovsg.change.reid_pairs import (
     found_elsewhere,
@@ -62,7 +63,6 @@ from dovsg.change.update_rules import (
     _extent,
     absorb_duplicate,
     absorb_resighted,
-    carry_parts,
     drop_old_place,
     fold_fragments,
     fold_furniture_pieces,
