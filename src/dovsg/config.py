@@ -511,6 +511,12 @@ class ChangeConfig:
     appeared_seen_empty_fraction: float = param(
         0.3, "ours", "a new object appeared if stored views saw through this share of it"
     )
+    appeared_other_surface_fraction: float = param(
+        0.5,
+        "ours: bench changes",
+        "... or a small one where they saw another surface in this share of its place (keys, "
+        "a remote, a notebook laid down: 53-79 %; objects there all along, unmapped: <= 39 %)",
+    )
     duplicate_overlap: float = param(
         0.3, "ours", "a new object this much within reach of a same-label one is that one"
     )
@@ -523,9 +529,11 @@ class ChangeConfig:
     )
     reid_text_min: float = param(0.9, "ours", "label agreement when the labels differ in name")
     reid_unique_visual_min: float = param(
-        0.8,
+        0.65,
         "ours: bench changes",
-        "reid_unseen_visual_min when the label is unique in the map (a banana moved 2 m: 0.83)",
+        "reid_unseen_visual_min when the label is unique in the map (moved 2-4 m and seen from "
+        "another side: a banana 0.83, a milk carton 0.76, a lotion 0.75; another object of "
+        "that label appearing: 0.16-0.43 over 12 cases)",
     )
     reid_pair_text_min: float = param(
         0.85,

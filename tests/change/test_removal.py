@@ -191,3 +191,19 @@ def test_far_voxels_need_a_gap_beyond_the_depth_noise() -> None:
     assert obsolete_in_view(centres, colours, _plane_view(3.0 + 1.1 * noise_3m, grey), th)[0]
     off = replace(th, disparity_noise_px=0.0)  # the method's fixed 2 cm
     assert obsolete_in_view(centres, colours, _plane_view(3.0 + 0.9 * noise_3m, grey), off)[0]
+
+
+def test_another_surface_seen_in_a_thin_objects_place() -> None:
+    from dovsg.change.removal import other_surface_before
+
+    th = replace(RemovalThresholds.of(Config()), disparity_noise_px=0.0)
+    centres, colours = _column([1.0], (0.1, 0.8, 0.1))  # a green sheet 1.5 cm above a table
+    table, green = (140, 90, 50), (26, 204, 26)
+    assert other_surface_before(centres, colours, [_plane_view(1.015, table)], th)[0]
+    # the sheet itself seen there before, or a nearer surface hiding the place: no evidence
+    assert not other_surface_before(centres, colours, [_plane_view(1.015, green)], th)[0]
+    assert not other_surface_before(centres, colours, [_plane_view(0.8, table)], th)[0]
+    # most views that measured the place saw its own colour (texture, shading): not another
+    views = [_plane_view(1.01, green), _plane_view(1.0, green), _plane_view(1.015, table)]
+    assert not other_surface_before(centres, colours, views, th)[0]
+    assert other_surface_before(centres, colours, [*views[1:], views[2]], th)[0]

@@ -125,6 +125,23 @@ def test_new_crate_appeared_where_the_scan_saw_floor(
     assert all(c.kind == "appeared" for c in upd.changes)
 
 
+def test_thin_thing_laid_on_the_table_appeared(monkeypatch: pytest.MonkeyPatch, initial) -> None:
+    # 1.5 cm thick: no stored view saw through its place (the table top lies within the
+    # removal's depth gap), but they saw the table's brown where it is green now
+    sheet = fixtures.Box("crate", 6, (1.5, 1.1, 0.75), (1.75, 1.3, 0.765), (20, 200, 20))
+    upd = _update(monkeypatch, initial, (*fixtures.SOLIDS, sheet))
+    new = [c for c in upd.changes if c.label == "crate"]
+    assert [c.kind for c in new] == ["appeared"]
+    assert new[0].evidence["seen_empty_before"] < 0.3
+    assert new[0].evidence["other_surface_before"] >= 0.5
+    cfg = _cfg()
+    cfg.change.appeared_other_surface_fraction = 1.01  # the rule off: only found
+    objects, _, frames = initial
+    views, masks = _render(monkeypatch, (*fixtures.SOLIDS, sheet), VIEW_POSES, "stop")
+    off = update_objects(objects, views, _oracle(masks, cfg).frame, cfg, keyframes=frames)
+    assert [c.kind for c in off.changes if c.label == "crate"] == ["found"]
+
+
 # ---- the memory ------------------------------------------------------------------------
 class GivenPoses:
     """A relocaliser double: the views' own (true) poses, or a failure."""

@@ -147,8 +147,9 @@ def detect_changes(
         b = new.objects.get(oid)
         if a is None and b is not None:
             ev = {"voxels": len(b.voxels)}
-            if "seen_empty_before" in b.meta:
-                ev["seen_empty_before"] = b.meta["seen_empty_before"]
+            for key in ("seen_empty_before", "other_surface_before"):
+                if key in b.meta:
+                    ev[key] = b.meta[key]
             kind = FOUND if oid in found_only else APPEARED
             out.append(Change(oid, b.label, kind, None, b.centroid().tolist(), ev))
         elif b is None and a is not None:

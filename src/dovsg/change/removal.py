@@ -310,6 +310,47 @@ def seen_empty_before(
     return out
 
 
+def other_surface_before(
+    centres: NDArray[np.float64],
+    colours: NDArray[np.float32],
+    keyframes: Sequence[RGBDFrame],
+    th: RemovalThresholds,
+) -> NDArray[np.bool_]:
+    """(N,) bool: points where most earlier views that measured a surface at their depth
+    (within the removal's gap, noise included) saw it in another colour (ours).
+
+    A thin object laid on a surface (keys, a remote, a notebook: 1-3 cm) lies within the
+    removal's depth gap of that surface, so no stored view sees *through* it: the views saw
+    the surface below, in the surface's colour (keys on a drawer's bottom: 75 % of their
+    voxels, 0 % seen through). An object that was there all along, unmapped, was seen in its
+    own colour; a textured one differs from its mean colour in some views, hence the majority.
+    """
+    at = np.zeros(centres.shape[0], dtype=np.int32)
+    differs = np.zeros(centres.shape[0], dtype=np.int32)
+    for kf in keyframes:
+        if kf.pose is None:
+            continue
+        intr = kf.intrinsics
+        uv, z, inside = project(centres, intr, kf.pose)
+        idx = np.flatnonzero(inside)
+        if idx.size == 0:
+            continue
+        u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, intr.width - 1)
+        v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, intr.height - 1)
+        depth = np.asarray(kf.depth, dtype=np.float32)[v, u].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            usable = np.isfinite(depth) & (depth >= th.depth_min_m) & (depth <= th.depth_max_m)
+        usable &= ~kf.excluded_mask[v, u]
+        gap = np.maximum(th.delta_z_m, th.depth_noise_m(z[idx], float(intr.fx)))
+        k = np.flatnonzero(usable & (np.abs(depth - z[idx]) <= gap))
+        if k.size == 0:
+            continue
+        observed = kf.rgb[v[k], u[k]].astype(np.float32) / np.float32(255.0)
+        at[idx[k]] += 1
+        differs[idx[k]] += np.linalg.norm(observed - colours[idx[k]], axis=1) > th.delta_colour
+    return 2 * differs > at
+
+
 def remove_obsolete(objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config) -> RemovalOutcome:
     """Drop the voxels the views see through; delete objects losing more than
     ``change.object_removed_fraction`` of their voxels (kept aside in ``deleted``)."""
@@ -357,6 +398,7 @@ __all__ = [
     "boxes_in_view",
     "obsolete_in_view",
     "obsolete_mask",
+    "other_surface_before",
     "remove_obsolete",
     "seen_empty_before",
 ]

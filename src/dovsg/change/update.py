@@ -186,8 +186,24 @@ def update_objects(
     th = RemovalThresholds.of(cfg)
     pending = [c for c in created if c not in renames]
     share_empty = seen_empty_shares(new_map, pending, keyframes, th) if keyframes else {}
+    # a thin thing laid on a surface is never seen through: the stored views saw the surface
+    # below in its own colour (ours, see other_surface_before); furniture pieces and parts
+    # exposed by an opened drawer are not judged this way
+    thin = [
+        c
+        for c in pending
+        if share_empty.get(c, 1.0) < cfg.change.appeared_seen_empty_fraction
+        and not new_map[c].is_part
+        and _extent(new_map[c]) <= cfg.change.reid_unseen_max_extent_m
+    ]
+    share_other = (
+        seen_empty_shares(new_map, thin, keyframes, th, other_surface=True) if thin else {}
+    )
     appeared = [
-        c for c in pending if share_empty.get(c, 1.0) >= cfg.change.appeared_seen_empty_fraction
+        c
+        for c in pending
+        if share_empty.get(c, 1.0) >= cfg.change.appeared_seen_empty_fraction
+        or share_other.get(c, 0.0) >= cfg.change.appeared_other_surface_fraction
     ]
     # an object that lost part of its voxels with a new one of its kind beside it moved in
     # part (an opened drawer's front): the new piece joins it (ours)
@@ -286,7 +302,9 @@ def update_objects(
     for cid in (c for c in created if c not in renames):
         if cid in share_empty:
             new_map[cid].meta["seen_empty_before"] = round(share_empty[cid], 3)
-            if share_empty[cid] < cfg.change.appeared_seen_empty_fraction:
+            if cid in share_other:
+                new_map[cid].meta["other_surface_before"] = round(share_other[cid], 3)
+            if cid not in appeared:
                 found_only.add(cid)
     changes = detect_changes(
         old_with_held,

@@ -21,6 +21,7 @@ from dovsg.change.detect import (
 from dovsg.change.removal import (
     RemovalOutcome,
     RemovalThresholds,
+    other_surface_before,
     seen_empty_before,
 )
 from dovsg.config import ChangeConfig, Config
@@ -31,15 +32,22 @@ from dovsg.types import RGBDFrame
 
 
 def seen_empty_shares(
-    objects: ObjectMap, ids: Sequence[str], keyframes: Sequence[RGBDFrame], th: RemovalThresholds
+    objects: ObjectMap,
+    ids: Sequence[str],
+    keyframes: Sequence[RGBDFrame],
+    th: RemovalThresholds,
+    other_surface: bool = False,
 ) -> dict[str, float]:
     """Share of each object's voxels that some stored view saw through (one backwards pass
-    over the keyframes for all of them)."""
+    over the keyframes for all of them); with ``other_surface`` the share where a stored
+    view saw another surface in their place instead (see
+    :func:`dovsg.change.removal.other_surface_before`)."""
     ids = [c for c in ids if c in objects and len(objects[c].voxels)]
     if not ids:
         return {}
     vox = [objects[c].voxels for c in ids]
-    seen = seen_empty_before(
+    test = other_surface_before if other_surface else seen_empty_before
+    seen = test(
         np.concatenate([v.centres() for v in vox]),
         np.concatenate([v.colours for v in vox]),
         keyframes,
