@@ -132,3 +132,39 @@ def test_a_move_of_an_object_the_map_never_held_is_its_appearance_for_the_memory
     assert mem.detected == [("body:26", "appeared"), ("body:22", "moved")] and not mem.false
     strict = score_update(reported, scene, old, new, one_to_one=True)
     assert ("body:26", "moved") in strict.missed and len(strict.false) == 1
+
+
+def test_changes_no_view_shows_are_listed_and_left_out_of_the_shown_score() -> None:
+    from dovsg.eval.change_detection import UpdateScore, observed_score, unobserved_changes
+    from dovsg.types import Intrinsics, RGBDFrame
+
+    # one view looking down +z from the origin onto a wall 2 m away
+    intr = Intrinsics(50.0, 50.0, 15.5, 11.5, 32, 24)
+    view = RGBDFrame(
+        np.zeros((24, 32, 3), np.uint8), np.full((24, 32), 2.0, np.float32), intr, np.eye(4), "v", 0
+    )
+    before = {
+        "body:1": _cube((-0.02, -0.02, 1.0)),  # on the axis, 1 m ahead: the view sees through
+        "body:2": _cube((0.0, 0.0, 2.5)),  # behind the wall: hidden
+        "body:4": _cube((0.0, 0.0, 2.5)),
+    }
+    seen_now = {"body:3": _cube((0.0, 0.0, 1.5))}
+    truth = [
+        {"object": "body:1", "kind": "removed"},  # old place seen through
+        {"object": "body:2", "kind": "moved"},  # neither place shown
+        {"object": "body:3", "kind": "appeared"},  # in a mask
+        {"object": "body:5", "kind": "appeared"},  # inside a closed drawer
+        {"object": "body:4", "kind": "moved"},
+    ]
+    seen_now["body:4"] = _cube((0.1, 0.0, 1.5))  # its new place is in a mask
+    hidden = unobserved_changes(truth, seen_now, before, [view])
+    assert hidden == [("body:2", "moved"), ("body:5", "appeared")]
+    score = UpdateScore(
+        [(str(t["object"]), str(t["kind"])) for t in truth],
+        [("body:1", "removed"), ("body:3", "appeared")],
+        [{"object": "o9"}],
+    )
+    shown = observed_score(score, hidden)
+    assert shown.truth == [("body:1", "removed"), ("body:3", "appeared"), ("body:4", "moved")]
+    assert shown.detected == score.detected and shown.false == score.false
+    assert scda([shown])["scda"] == 2 / 3 and scda([score])["scda"] == 2 / 5

@@ -19,10 +19,12 @@ from dovsg.eval.benchio import markdown_table, single_thread_worker, work_folder
 from dovsg.eval.change_detection import (
     UpdateScore,
     match_objects,
+    observed_score,
     reader_instance_voxels,
     scda,
     score_update,
     truth_for_memory,
+    unobserved_changes,
 )
 from dovsg.eval.local_sga import SgaTrial, score_trial, sga_summary
 from dovsg.graph.scene_graph import SceneGraph
@@ -68,6 +70,8 @@ class _Outcome:
     sga: SgaTrial
     strict: UpdateScore
     """Against the scene's truth: a move of an object the initial map lacks counts as missed."""
+    observed: UpdateScore | None = None
+    """Over the changes some view of the stop shows (:func:`unobserved_changes`)."""
 
 
 def _prepare_room(
@@ -158,15 +162,19 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
     except UpdateRefused as exc:
         score = first_fit = sum_rank = score_update([], truth, state.old_match, {})
         strict = score_update([], scene_truth, state.old_match, {})
+        observed = None
         rec["refused"] = exc.report["relocalisation"]["observations"]
         # the graph was not updated: counted as wrong
         sga = SgaTrial(0, [], [{"error": "relocalisation refused"}])
     else:
         new_truth: dict[str, Any] = {}
+        true_views = []
         for o in obs:
             r = open_dataset(o.folder)
+            true_views += [r.frame(i) for i in range(len(r))]
             for name, vs in reader_instance_voxels(r, range(len(r)), size).items():
                 new_truth[name] = vs if name not in new_truth else new_truth[name].union(vs)
+        unobserved = unobserved_changes(truth, new_truth, state.scan_truth, true_views)
         new_match = match_objects(
             plan.update.objects, new_truth, prefer_exact=True, neighbour_weight=NEIGHBOUR_WEIGHT
         )
@@ -180,6 +188,9 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
             one_to_one=True,
         )
         first_fit = score_update(changes, truth, state.old_match, new_match, one_to_one=False)
+        observed = observed_score(score, unobserved)
+        if unobserved:
+            rec["unobserved"] = [list(t) for t in unobserved]
         strict = score_update(changes, scene_truth, state.old_match, new_match, one_to_one=True)
         sga = score_sga(
             plan.graph,
@@ -202,7 +213,7 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
         rec["unmapped_before"] = unmapped
     rec["sga"] = sga.to_dict()
     rec["wall_s"] = round(time.perf_counter() - t0, 2)
-    return _Outcome(level, rec, score, first_fit, sum_rank, sga, strict)
+    return _Outcome(level, rec, score, first_fit, sum_rank, sga, strict, observed)
 
 
 def _room_job(
@@ -277,6 +288,7 @@ def run_change_bench(
     first_fit_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sum_rank_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     strict_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
+    observed_level: dict[str, list[UpdateScore]] = {lv: [] for lv in levels}
     sga_level: dict[str, list[SgaTrial]] = {lv: [] for lv in levels}
     records: list[dict[str, Any]] = []
     t_all = time.perf_counter()
@@ -330,6 +342,7 @@ def run_change_bench(
         first_fit_level[out.level].append(out.first_fit)
         sum_rank_level[out.level].append(out.sum_rank)
         strict_level[out.level].append(out.strict)
+        observed_level[out.level].append(out.observed or out.score)
         sga_level[out.level].append(out.sga)
         records.append(out.record)
     summary = {lv: scda(s) for lv, s in per_level.items()}
@@ -342,6 +355,12 @@ def run_change_bench(
         "false_changes_per_update_strict": scda([s for v in strict_level.values() for s in v])[
             "false_changes_per_update"
         ],
+        # over the changes some view of the stop shows (a drawer's hidden contents are not)
+        "scda_observed": {lv: scda(observed_level[lv])["scda"] for lv in levels},
+        "unobserved_changes": {
+            lv: sum(len(o.record.get("unobserved", [])) for o in outcomes if o.level == lv)
+            for lv in levels
+        },
         "unmapped_before": {
             lv: sum(len(o.record.get("unmapped_before", [])) for o in outcomes if o.level == lv)
             for lv in levels
@@ -417,6 +436,8 @@ def markdown(results: dict[str, Any]) -> str:
                 s["scda"],
                 results.get("scda_strict", {}).get(lv),
                 results.get("unmapped_before", {}).get(lv),
+                results.get("scda_observed", {}).get(lv),
+                results.get("unobserved_changes", {}).get(lv),
                 results.get("scda_first_fit", {}).get(lv),
                 results.get("scda_sum_rank", {}).get(lv),
                 results["paper_scda"].get(lv),
@@ -435,6 +456,8 @@ def markdown(results: dict[str, Any]) -> str:
                 "SCDA",
                 "SCDA (scene truth)",
                 "moves of unmapped objects",
+                "SCDA (shown changes)",
+                "changes no view shows",
                 "SCDA (first fit)",
                 "SCDA (sum rank)",
                 "paper SCDA",
@@ -446,7 +469,10 @@ def markdown(results: dict[str, Any]) -> str:
         + "\nSCDA is against the changes the memory can know of: a move of an object the "
         "initial map never held counts as its appearance (`truth_for_memory`); SCDA (scene "
         "truth) counts those moves as missed unless reported moved. False changes per update "
-        f"against the scene truth: {results.get('false_changes_per_update_strict')}.\n"
+        f"against the scene truth: {results.get('false_changes_per_update_strict')}. "
+        "SCDA (shown changes) leaves out the changes no view of the stop shows "
+        "(`unobserved_changes`: the instance in no view's mask and, for a removal or move, "
+        "under 10 % of its old place seen through).\n"
         + f"\nrelocalisation refusals: {results['refused_updates']}; "
         f"command: `{results.get('command', '')}`; wall {results['wall_s']} s\n"
     )

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from dovsg.geometry.camera import backproject
+from dovsg.geometry.camera import backproject, project
 from dovsg.geometry.voxels import VoxelSet, point_keys
 from dovsg.mapping.objects import ObjectMap
 from dovsg.types import RGBDFrame
@@ -208,6 +208,57 @@ def truth_for_memory(truth: Sequence[dict[str, Any]], mapped: set[str]) -> list[
     return out
 
 
+def unobserved_changes(
+    truth: Sequence[dict[str, Any]],
+    seen_now: dict[str, VoxelSet],
+    before: dict[str, VoxelSet],
+    views: Sequence[RGBDFrame],
+    min_seen_through: float = 0.1,
+    gap_m: float = 0.02,
+) -> list[tuple[str, str]]:
+    """The ground-truth changes that no view of the update shows (ours).
+
+    A change is shown when its instance is in some view's instance mask (``seen_now``: the
+    views' instance voxels), or, for a removal or a move, when the views (true poses) see
+    through at least ``min_seen_through`` of its old voxels (``before``: the scan's), i.e.
+    measure depth more than ``gap_m`` behind them. A cup left inside a drawer pulled 0.3 m is
+    an appearance in the simulator's truth (the drawer's contents) that no view of the stop
+    can show, whatever the method.
+    """
+    out: list[tuple[str, str]] = []
+    for t in truth:
+        name, kind = str(t["object"]), str(t["kind"])
+        if len(seen_now.get(name, ())):
+            continue
+        old = before.get(name)
+        if kind != "appeared" and old is not None and len(old):
+            centres = old.centres()
+            through = np.zeros(len(centres), dtype=bool)
+            for v in views:
+                if v.pose is None:
+                    continue
+                uv, z, inside = project(centres, v.intrinsics, v.pose)
+                i = np.flatnonzero(inside)
+                u = np.clip(np.rint(uv[i, 0]).astype(np.int64), 0, v.intrinsics.width - 1)
+                w = np.clip(np.rint(uv[i, 1]).astype(np.int64), 0, v.intrinsics.height - 1)
+                d = np.asarray(v.depth, dtype=np.float64)[w, u]
+                through[i[(d > 0) & (d > z[i] + gap_m)]] = True
+            if through.mean() >= min_seen_through:
+                continue
+        out.append((name, kind))
+    return out
+
+
+def observed_score(score: UpdateScore, unobserved: Sequence[tuple[str, str]]) -> UpdateScore:
+    """``score`` over the changes the views show (false changes unchanged)."""
+    hidden = set(unobserved)
+    return UpdateScore(
+        [t for t in score.truth if t not in hidden],
+        [t for t in score.detected if t not in hidden],
+        list(score.false),
+    )
+
+
 def scda(scores: Sequence[UpdateScore]) -> dict[str, Any]:
     """Share of ground-truth changes detected, and false changes per update."""
     n_truth = sum(len(s.truth) for s in scores)
@@ -226,8 +277,10 @@ __all__ = [
     "UpdateScore",
     "instance_voxels",
     "match_objects",
+    "observed_score",
     "reader_instance_voxels",
     "scda",
     "score_update",
     "truth_for_memory",
+    "unobserved_changes",
 ]
