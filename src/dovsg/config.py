@@ -512,10 +512,11 @@ class ChangeConfig:
         0.3, "ours", "a new object appeared if stored views saw through this share of it"
     )
     appeared_other_surface_fraction: float = param(
-        0.5,
+        0.7,
         "ours: bench changes",
-        "... or a small one where they saw another surface in this share of its place (keys, "
-        "a remote, a notebook laid down: 53-79 %; objects there all along, unmapped: <= 39 %)",
+        "... or a small one (not named like a part or furniture) where most stored views saw "
+        "another surface in this share of its place (keys, a remote, a notebook laid down: "
+        "0.79-0.91; objects there all along, unmapped: up to 0.68)",
     )
     duplicate_overlap: float = param(
         0.3, "ours", "a new object this much within reach of a same-label one is that one"

@@ -24,7 +24,8 @@ from dovsg.types import RGBDFrame
 
 W, H = 128, 96
 INSTANCES = {i: {"label": n} for i, n in fixtures.LABELS.items() if i >= 3} | {
-    6: {"label": "crate"}
+    6: {"label": "crate"},
+    7: {"label": "shelf"},
 }
 
 
@@ -128,8 +129,9 @@ def test_new_crate_appeared_where_the_scan_saw_floor(
 def test_thin_thing_laid_on_the_table_appeared(monkeypatch: pytest.MonkeyPatch, initial) -> None:
     # 1.5 cm thick: no stored view saw through its place (the table top lies within the
     # removal's depth gap), but they saw the table's brown where it is green now
+    base = fixtures.SOLIDS  # (each render patches fixtures.SOLIDS)
     sheet = fixtures.Box("crate", 6, (1.5, 1.1, 0.75), (1.75, 1.3, 0.765), (20, 200, 20))
-    upd = _update(monkeypatch, initial, (*fixtures.SOLIDS, sheet))
+    upd = _update(monkeypatch, initial, (*base, sheet))
     new = [c for c in upd.changes if c.label == "crate"]
     assert [c.kind for c in new] == ["appeared"]
     assert new[0].evidence["seen_empty_before"] < 0.3
@@ -137,9 +139,16 @@ def test_thin_thing_laid_on_the_table_appeared(monkeypatch: pytest.MonkeyPatch, 
     cfg = _cfg()
     cfg.change.appeared_other_surface_fraction = 1.01  # the rule off: only found
     objects, _, frames = initial
-    views, masks = _render(monkeypatch, (*fixtures.SOLIDS, sheet), VIEW_POSES, "stop")
+    views, masks = _render(monkeypatch, (*base, sheet), VIEW_POSES, "stop")
     off = update_objects(objects, views, _oracle(masks, cfg).frame, cfg, keyframes=frames)
     assert [c.kind for c in off.changes if c.label == "crate"] == ["found"]
+
+    # under a furniture class's name (perception.large_classes) it is a
+    # piece of that furniture newly seen, never "appeared" by this rule
+    piece = fixtures.Box("shelf", 7, sheet.lo, sheet.hi, sheet.colour)
+    views, masks = _render(monkeypatch, (*base, piece), VIEW_POSES, "stop")
+    named = update_objects(objects, views, _oracle(masks, _cfg()).frame, _cfg(), keyframes=frames)
+    assert "appeared" not in {c.kind for c in named.changes}
 
 
 # ---- the memory ------------------------------------------------------------------------

@@ -187,14 +187,19 @@ def update_objects(
     pending = [c for c in created if c not in renames]
     share_empty = seen_empty_shares(new_map, pending, keyframes, th) if keyframes else {}
     # a thin thing laid on a surface is never seen through: the stored views saw the surface
-    # below in its own colour (ours, see other_surface_before); furniture pieces and parts
-    # exposed by an opened drawer are not judged this way
+    # below in its own colour (ours, see other_surface_before). Parts, and pieces of furniture
+    # a move uncovered (a low table's top under a box that moved), are not judged this way.
+    big = cfg.change.reid_unseen_max_extent_m
+    furniture = set(cfg.perception.large_classes) | {
+        o.label for o in objects if o.is_part or _extent(o) > big
+    }
     thin = [
         c
         for c in pending
         if share_empty.get(c, 1.0) < cfg.change.appeared_seen_empty_fraction
         and not new_map[c].is_part
-        and _extent(new_map[c]) <= cfg.change.reid_unseen_max_extent_m
+        and new_map[c].label not in furniture
+        and _extent(new_map[c]) <= big
     ]
     share_other = (
         seen_empty_shares(new_map, thin, keyframes, th, other_surface=True) if thin else {}
