@@ -171,3 +171,18 @@ def test_update_from_a_graph_read_back_from_json() -> None:
     g2 = update_graph(g, objs, ["mug", "pen"], version=5)
     assert same(g2, build_graph(objs))
     assert g2.parent("mug") == "table"
+
+
+def test_a_drawer_pulled_out_updates_what_lies_in_its_reach_like_a_rebuild() -> None:
+    from tests.graph.test_relations import _tv_stand_with_drawer
+
+    closed = _tv_stand_with_drawer(0.02, (1.36, 1.5))  # the controller inside the stand
+    g0 = build_graph(closed)
+    opened = _tv_stand_with_drawer(0.27, (1.29, 1.43))
+    # the drawer and the controller changed (the controller slid out with the drawer)
+    local = update_graph(g0, opened, {"d", "h", "pad"})
+    full = build_graph(opened)
+    assert {k: (e.parent, e.relation) for k, e in local.edges.items()} == {
+        k: (e.parent, e.relation) for k, e in full.edges.items()
+    }
+    assert local.edges["pad"].parent == "d"

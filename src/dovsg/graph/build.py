@@ -182,6 +182,11 @@ def update_graph(
             if e is not None and e.relation is Relation.BELONG:
                 extra.add(e.parent)
     rules.use_owners(owners)
+    # a drawer's reach runs into its furniture (see RelationRules._drawer_reach): what lies
+    # there may now be in (or out of) a changed or re-owned drawer
+    for oid in affected | changed:
+        if (reach := rules.reach_box(oid)) is not None:
+            extra.update(rules.near_xy(reach[0], reach[1], margin))
     extra = (extra & new_ids) - affected
     for oid in extra:
         if (e := rules.owner(oid, version)) is not None:

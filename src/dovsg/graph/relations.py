@@ -19,6 +19,9 @@ For an object X the parent edge is chosen in this order:
    container's hull is that of its footprint from its bottom to its rim
    (:func:`~dovsg.graph.shapes.prism_hull`): a drawer pulled open is mapped as its front and
    bottom board, whose own hull is a wedge that leaves the upper half of a cup on it outside.
+   An open *part* (a drawer) holds what lies in its box continued into its owner's box up to
+   the owner's far side (:meth:`RelationRules._drawer_reach`): the views see only the part of
+   a drawer that stands out of its furniture.
 3. **on** a supporter: an object below X whose surface under X is at most
    ``max_support_gap_m`` below X's bottom and whose surface layer's footprint covers
    > ``footprint_cover`` of X's footprint; smallest gap first. This runs before the floor rule,
@@ -172,6 +175,7 @@ class RelationRules:
         self.hi = np.array([self.infos[i].hi for i in self.ids], dtype=np.float64).reshape(-1, 3)
         self._shapes: dict[str, ObjectShape] = {}
         self._cluster: dict[str, tuple[int, int, int, str]] = {}
+        self._reach: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     # ---- geometry access --------------------------------------------------------------
     def shape(self, oid: str) -> ObjectShape:
@@ -304,6 +308,39 @@ class RelationRules:
             cur = cluster.get(e.parent, self.infos[e.parent].rank)
             cluster[e.parent] = min(cur, part.rank)
         self._cluster = cluster
+        self._reach = {}
+        for e in owner_edges.values():
+            if e.relation is Relation.BELONG and (box := self._drawer_reach(e.child, e.parent)):
+                self._reach[e.child] = box
+
+    def _drawer_reach(
+        self, cid: str, owner: str
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The box an open part (a drawer) holds things in: its own box continued into its
+        owner's, along the horizontal axis of the owner's centre, to the owner's far side
+        (ours).
+
+        A drawer slides inside its furniture, and the views see only what stands out of it: a
+        tv stand's drawer pulled 25 cm shows its front half, and a game controller lying in it
+        across the stand's face stuck out of that half's box (7-9 cm of 13) and was "on" the
+        stand or the floor. The z range stays the drawer's own.
+        """
+        c, f = self.infos.get(cid), self.infos.get(owner)
+        if c is None or f is None or not c.is_part or c.is_leaf_part or not self._is_open(c):
+            return None
+        lo, hi = np.array(c.lo, dtype=np.float64), np.array(c.hi, dtype=np.float64)
+        flo, fhi = np.asarray(f.lo, dtype=np.float64), np.asarray(f.hi, dtype=np.float64)
+        offset = (flo + fhi - lo - hi) / 2
+        axis = int(np.argmax(np.abs(offset[:2])))
+        if offset[axis] > 0:
+            hi[axis] = max(hi[axis], fhi[axis])
+        else:
+            lo[axis] = min(lo[axis], flo[axis])
+        return lo, hi
+
+    def reach_box(self, cid: str) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """:meth:`_drawer_reach` of ``cid`` under the owners last given to :meth:`use_owners`."""
+        return self._reach.get(cid)
 
     def placement_rank(self, oid: str) -> tuple[int, int, int, str]:
         return self._cluster.get(oid, self.infos[oid].rank)
@@ -324,7 +361,18 @@ class RelationRules:
         info = self.infos[oid]
         best: tuple[float, tuple[int, int, int, str]] | None = None
         best_id = None
-        for cid in self._near_3d(oid, self.cfg.inside_rim_allowance_m):
+        lift = np.array([0.0, 0.0, self.cfg.inside_rim_allowance_m])
+        i = self._index[oid]
+        near = self._near_3d(oid, self.cfg.inside_rim_allowance_m)
+        # drawers whose reach into their furniture meets X
+        near += [
+            d
+            for d, (lo, hi) in self._reach.items()
+            if d != oid
+            and d not in near
+            and np.all((lo <= self.hi[i] + lift[2]) & (hi + lift >= self.lo[i]))
+        ]
+        for cid in near:
             c = self.infos[cid]
             if cid not in containers or not c.rank < self.placement_rank(oid):
                 continue
@@ -334,8 +382,17 @@ class RelationRules:
             if not self._is_open(c) and not self._covered_from_above(oid, cid):
                 continue
             pts = self.shape(oid).centres
+            reach = self._reach.get(cid)
+            if reach is not None:
+                # a drawer: its reach box is the region that holds things
+                in_reach = np.all((pts >= reach[0]) & (pts <= reach[1] + lift), axis=1)
+                if in_reach.mean() < self.cfg.inside_ratio - _EPS:
+                    continue
+                key = (float(np.prod(reach[1] + lift - reach[0])), c.rank)
+                if best is None or key < best:
+                    best, best_id = key, cid
+                continue
             # cheap bound first: the hull lies inside the container's box
-            lift = np.array([0.0, 0.0, self.cfg.inside_rim_allowance_m])
             in_box = np.all((pts >= np.asarray(c.lo)) & (pts <= np.asarray(c.hi) + lift), axis=1)
             if in_box.mean() < self.cfg.inside_ratio:
                 continue
