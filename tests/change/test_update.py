@@ -25,7 +25,7 @@ from dovsg.types import RGBDFrame
 W, H = 128, 96
 INSTANCES = {i: {"label": n} for i, n in fixtures.LABELS.items() if i >= 3} | {
     6: {"label": "crate"},
-    7: {"label": "shelf"},
+    7: {"label": "low shelf"},
 }
 
 
@@ -143,9 +143,9 @@ def test_thin_thing_laid_on_the_table_appeared(monkeypatch: pytest.MonkeyPatch, 
     off = update_objects(objects, views, _oracle(masks, cfg).frame, cfg, keyframes=frames)
     assert [c.kind for c in off.changes if c.label == "crate"] == ["found"]
 
-    # under a furniture class's name (perception.large_classes) it is a
-    # piece of that furniture newly seen, never "appeared" by this rule
-    piece = fixtures.Box("shelf", 7, sheet.lo, sheet.hi, sheet.colour)
+    # under a furniture class's name (perception.large_classes; "low shelf" by its head
+    # noun) it is a piece of that furniture newly seen, never "appeared" by this rule
+    piece = fixtures.Box("low shelf", 7, sheet.lo, sheet.hi, sheet.colour)
     views, masks = _render(monkeypatch, (*base, piece), VIEW_POSES, "stop")
     named = update_objects(objects, views, _oracle(masks, _cfg()).frame, _cfg(), keyframes=frames)
     assert "appeared" not in {c.kind for c in named.changes}

@@ -190,15 +190,18 @@ def update_objects(
     # below in its own colour (ours, see other_surface_before). Parts, and pieces of furniture
     # a move uncovered (a low table's top under a box that moved), are not judged this way.
     big = cfg.change.reid_unseen_max_extent_m
-    furniture = set(cfg.perception.large_classes) | {
-        o.label for o in objects if o.is_part or _extent(o) > big
+    # by head noun: a "low table" the detector named now is a table (English compounds)
+    furniture = {
+        _head_noun(n)
+        for n in [*cfg.perception.large_classes]
+        + [o.label for o in objects if o.is_part or _extent(o) > big]
     }
     thin = [
         c
         for c in pending
         if share_empty.get(c, 1.0) < cfg.change.appeared_seen_empty_fraction
         and not new_map[c].is_part
-        and new_map[c].label not in furniture
+        and _head_noun(new_map[c].label) not in furniture
         and _extent(new_map[c]) <= big
     ]
     share_other = (
@@ -337,6 +340,11 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def _head_noun(label: str) -> str:
+    words = label.strip().lower().split()
+    return words[-1] if words else ""
 
 
 @dataclass
