@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from dovsg import fixtures
+from dovsg.change.minor_moves import moved_copies
 from dovsg.change.removal import RemovalOutcome
-from dovsg.change.update_rules import join_partly_moved, moved_copies
+from dovsg.change.update_rules import join_partly_moved
 from dovsg.config import Config
 from dovsg.geometry.camera import backproject
 from dovsg.geometry.voxels import VoxelSet
@@ -119,7 +120,7 @@ def _nudged(shifts: list[tuple[float, float, float]]) -> tuple[ObjectMap, Object
 
 
 def test_copies_shifted_by_one_translation_are_a_pose_error() -> None:
-    from dovsg.change.update_rules import undo_coherent_nudges
+    from dovsg.change.minor_moves import undo_coherent_nudges
 
     old, new_map, renames = _nudged([(0.02, 0.05, 0), (0.03, 0.06, 0), (0.01, 0.05, 0.01)])
     got = undo_coherent_nudges(new_map, renames, {"o0", "o1", "o2"}, old, Config())

@@ -32,6 +32,7 @@ from dovsg.change.detect import (
     reidentify,
     rename,
 )
+from dovsg.change.minor_moves import moved_copies, undo_coherent_nudges
 from dovsg.change.observations import (
     RELOC_EXTRA,
     FramePerception,
@@ -69,12 +70,10 @@ from dovsg.change.update_rules import (
     join_partly_moved,
     keep_measured_in_place,
     merge_new_duplicates,
-    moved_copies,
     observed_in_place_shares,
     restore_merged,
     seen_empty_shares,
     split_local,
-    undo_coherent_nudges,
 )
 from dovsg.config import Config
 from dovsg.errors import DovsgError
