@@ -518,6 +518,13 @@ class ChangeConfig:
         "another surface in this share of its place (keys, a remote, a notebook laid down: "
         "0.79-0.91; objects there all along, unmapped: up to 0.68)",
     )
+    left_surface_min_measured: float = param(
+        0.3,
+        "ours",
+        "a small stored object left when the views measured this share of its voxels at their "
+        "depth and saw another surface on appeared_other_surface_fraction of those (keys moved "
+        "a few centimetres are never seen through)",
+    )
     duplicate_overlap: float = param(
         0.3, "ours", "a new object this much within reach of a same-label one is that one"
     )

@@ -151,6 +151,31 @@ def test_thin_thing_laid_on_the_table_appeared(monkeypatch: pytest.MonkeyPatch, 
     assert "appeared" not in {c.kind for c in named.changes}
 
 
+def test_thin_thing_moved_a_few_centimetres_is_moved(monkeypatch: pytest.MonkeyPatch) -> None:
+    # no view sees through a 1.5 cm sheet's old place: they see the table's brown there now
+    base = fixtures.SOLIDS
+    sheet = fixtures.Box("crate", 6, (1.5, 1.1, 0.75), (1.75, 1.3, 0.765), (20, 200, 20))
+    cfg = _cfg()
+    frames, masks = _render(monkeypatch, (*base, sheet), fixtures.orbit_poses(12), "scan")
+    oracle = _oracle(masks, cfg)
+    mapper = Mapper(cfg, expected_frames=len(frames))
+    for f in frames:
+        mapper.integrate(f, oracle.frame(f))
+    objects, _ = mapper.finalize()
+    ids = _ids(objects)
+    moved = fixtures.Box("crate", 6, (1.5, 1.45, 0.75), (1.75, 1.65, 0.765), sheet.colour)
+    views, vmasks = _render(monkeypatch, (*base, moved), VIEW_POSES, "stop")
+
+    def kinds(c: Config) -> dict[str, str]:
+        upd = update_objects(objects, views, _oracle(vmasks, c).frame, c, keyframes=frames)
+        return {ch.object: ch.kind for ch in upd.changes if ch.label == "crate"}
+
+    assert kinds(cfg) == {ids["crate"]: "moved"}
+    off = _cfg()
+    off.change.appeared_other_surface_fraction = 1.01  # the other-surface rules off
+    assert kinds(off) != {ids["crate"]: "moved"}
+
+
 # ---- the memory ------------------------------------------------------------------------
 class GivenPoses:
     """A relocaliser double: the views' own (true) poses, or a failure."""

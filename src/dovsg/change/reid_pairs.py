@@ -6,7 +6,7 @@ one are the same object moved, when the first-order re-identification (label + f
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -89,7 +89,11 @@ def lone_pairs(edges: Sequence[tuple[str, str]]) -> dict[str, str]:
 
 
 def partly_gone(
-    old: ObjectMap, new_map: ObjectMap, removal: RemovalOutcome, cfg: ChangeConfig
+    old: ObjectMap,
+    new_map: ObjectMap,
+    removal: RemovalOutcome,
+    cfg: ChangeConfig,
+    other_surface_now: Mapping[str, float] | None = None,
 ) -> list[MapObject]:
     """Small whole objects the views saw through in part and did not re-detect (ours).
 
@@ -98,8 +102,13 @@ def partly_gone(
     rim, a toy duck 46 %): it survives removal, its new copy is reported ``appeared`` and
     nothing ``moved``. Such an object (at least ``moved_removed_fraction`` of its voxels
     removed, no detection associated with it now, not a part, up to
-    ``reid_unseen_max_extent_m``) may be re-identified like a lost one.
+    ``reid_unseen_max_extent_m``) may be re-identified like a lost one. So may one that
+    ``other_surface_now`` (object id -> share of its voxels where the views now see another
+    surface at their depth, :func:`dovsg.change.removal.other_surface_before` on the
+    current views) gives at least ``appeared_other_surface_fraction``: keys moved a few
+    centimetres are never seen through, the table shows where they lay.
     """
+    other_surface_now = other_surface_now or {}
     out = []
     for o in old:
         now = new_map.objects.get(o.id)
@@ -112,7 +121,10 @@ def partly_gone(
             or _extent(o) > cfg.reid_unseen_max_extent_m
         ):
             continue
-        if removal.voxels_removed.get(o.id, 0) >= cfg.moved_removed_fraction * len(o.voxels):
+        if (
+            removal.voxels_removed.get(o.id, 0) >= cfg.moved_removed_fraction * len(o.voxels)
+            or other_surface_now.get(o.id, 0.0) >= cfg.appeared_other_surface_fraction
+        ):
             out.append(o)
     return out
 

@@ -310,24 +310,18 @@ def seen_empty_before(
     return out
 
 
-def other_surface_before(
+def other_surface_votes(
     centres: NDArray[np.float64],
     colours: NDArray[np.float32],
-    keyframes: Sequence[RGBDFrame],
+    views: Sequence[RGBDFrame],
     th: RemovalThresholds,
-) -> NDArray[np.bool_]:
-    """(N,) bool: points where most earlier views that measured a surface at their depth
-    (within the removal's gap, noise included) saw it in another colour (ours).
-
-    A thin object laid on a surface (keys, a remote, a notebook: 1-3 cm) lies within the
-    removal's depth gap of that surface, so no stored view sees *through* it: the views saw
-    the surface below, in the surface's colour (keys on a drawer's bottom: 75 % of their
-    voxels, 0 % seen through). An object that was there all along, unmapped, was seen in its
-    own colour; a textured one differs from its mean colour in some views, hence the majority.
-    """
+) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """Per point: how many posed views measured a surface at its depth (within the removal's
+    gap, noise included), and how many of those saw that surface in another colour (ours;
+    see :func:`other_surface_before`)."""
     at = np.zeros(centres.shape[0], dtype=np.int32)
     differs = np.zeros(centres.shape[0], dtype=np.int32)
-    for kf in keyframes:
+    for kf in views:
         if kf.pose is None:
             continue
         intr = kf.intrinsics
@@ -348,6 +342,25 @@ def other_surface_before(
         observed = kf.rgb[v[k], u[k]].astype(np.float32) / np.float32(255.0)
         at[idx[k]] += 1
         differs[idx[k]] += np.linalg.norm(observed - colours[idx[k]], axis=1) > th.delta_colour
+    return at, differs
+
+
+def other_surface_before(
+    centres: NDArray[np.float64],
+    colours: NDArray[np.float32],
+    keyframes: Sequence[RGBDFrame],
+    th: RemovalThresholds,
+) -> NDArray[np.bool_]:
+    """(N,) bool: points where most earlier views that measured a surface at their depth
+    (within the removal's gap, noise included) saw it in another colour (ours).
+
+    A thin object laid on a surface (keys, a remote, a notebook: 1-3 cm) lies within the
+    removal's depth gap of that surface, so no stored view sees *through* it: the views saw
+    the surface below, in the surface's colour (keys on a drawer's bottom: 75 % of their
+    voxels, 0 % seen through). An object that was there all along, unmapped, was seen in its
+    own colour; a textured one differs from its mean colour in some views, hence the majority.
+    """
+    at, differs = other_surface_votes(centres, colours, keyframes, th)
     return 2 * differs > at
 
 
@@ -399,6 +412,7 @@ __all__ = [
     "obsolete_in_view",
     "obsolete_mask",
     "other_surface_before",
+    "other_surface_votes",
     "remove_obsolete",
     "seen_empty_before",
 ]

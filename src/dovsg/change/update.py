@@ -71,6 +71,7 @@ from dovsg.change.update_rules import (
     keep_measured_in_place,
     merge_new_duplicates,
     observed_in_place_shares,
+    other_surface_now_shares,
     restore_merged,
     seen_empty_shares,
     split_local,
@@ -160,7 +161,23 @@ def update_objects(
     # a stored object the views saw through in part and did not re-detect is not confirmed
     # where it was: what the views found on or beside it is not that object seen again (no
     # fold), it may be where it went (re-identified below; ours, see partly_gone)
-    leaving = {o.id for o in partly_gone(objects, new_map, removal, cfg.change)}
+    th = RemovalThresholds.of(cfg)
+    # a thin stored object is never seen through when it leaves: the views show the surface
+    # it lay on in its place (ours, see partly_gone)
+    big = cfg.change.reid_unseen_max_extent_m
+    still = [
+        o.id
+        for o in objects
+        if o.id in local_before
+        and o.id in new_map
+        and not o.is_part
+        and new_map[o.id].n_detections == o.n_detections
+        and _extent(o) <= big
+    ]
+    other_now = other_surface_now_shares(
+        objects, still, views, th, cfg.change.left_surface_min_measured
+    )
+    leaving = {o.id for o in partly_gone(objects, new_map, removal, cfg.change, other_now)}
     confirmed = before - leaving
     created = [c for c in created if not absorb_duplicate(new_map, c, confirmed, cfg)]
     created = merge_new_duplicates(new_map, created, cfg)
@@ -182,13 +199,11 @@ def update_objects(
     ]
     # how much of each new object's place the stored views saw empty: an object there now
     # appeared; one whose place no stored view saw was only found (no evidence of a change)
-    th = RemovalThresholds.of(cfg)
     pending = [c for c in created if c not in renames]
     share_empty = seen_empty_shares(new_map, pending, keyframes, th) if keyframes else {}
     # a thin thing laid on a surface is never seen through: the stored views saw the surface
     # below in its own colour (ours, see other_surface_before). Parts, and pieces of furniture
     # a move uncovered (a low table's top under a box that moved), are not judged this way.
-    big = cfg.change.reid_unseen_max_extent_m
     # by head noun: a "low table" the detector named now is a table (English compounds)
     furniture = {
         _head_noun(n)
@@ -237,7 +252,7 @@ def update_objects(
     # a small object the views saw through in part but did not re-detect (a banana 44 % seen
     # through, the rest hidden behind its bowl's rim) left in part: it is as lost as a deleted
     # one when a new object of its kind appeared (ours, see partly_gone)
-    partly = partly_gone(objects, new_map, removal, cfg.change)
+    partly = partly_gone(objects, new_map, removal, cfg.change, other_now)
     for group, cosine, among in (
         # seen through in part: the views saw it leave, so a new object of its kind is where
         # it went whether or not the stored views saw that place empty (a moved copy overlaps
