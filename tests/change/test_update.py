@@ -171,6 +171,10 @@ def test_thin_thing_moved_a_few_centimetres_is_moved(monkeypatch: pytest.MonkeyP
         return {ch.object: ch.kind for ch in upd.changes if ch.label == "crate"}
 
     assert kinds(cfg) == {ids["crate"]: "moved"}
+    # left in place and re-detected as a copy of its own: not taken for a sheet that left
+    views_same, masks_same = _render(monkeypatch, (*base, sheet), VIEW_POSES, "stop")
+    upd = update_objects(objects, views_same, _oracle(masks_same, cfg).frame, cfg, keyframes=frames)
+    assert not [c for c in upd.changes if c.label == "crate" and c.kind != "found"]
     off = _cfg()
     off.change.appeared_other_surface_fraction = 1.01  # the other-surface rules off
     assert kinds(off) != {ids["crate"]: "moved"}

@@ -73,6 +73,7 @@ from dovsg.change.update_rules import (
     observed_in_place_shares,
     other_surface_now_shares,
     restore_merged,
+    same_label_kind,
     seen_empty_shares,
     split_local,
 )
@@ -175,7 +176,11 @@ def update_objects(
         and _extent(o) <= big
     ]
     other_now = other_surface_now_shares(
-        objects, still, views, th, cfg.change.left_surface_min_measured
+        _away_from_new(objects, still, new_map, created, cfg),
+        still,
+        views,
+        th,
+        cfg.change.left_surface_min_measured,
     )
     leaving = {o.id for o in partly_gone(objects, new_map, removal, cfg.change, other_now)}
     confirmed = before - leaving
@@ -354,6 +359,28 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
+
+
+def _away_from_new(
+    objects: ObjectMap, ids: Sequence[str], new_map: ObjectMap, created: Sequence[str], cfg: Config
+) -> ObjectMap:
+    """The stored objects ``ids`` with only their voxels away from every new object of their
+    kind (beyond ``duplicate_radius_vox``): where a new copy lies on a stored one, the views
+    see that copy, which a stored voxel colour blended with the table beneath calls "another
+    surface" (a set of keys re-detected in place was taken for keys that left). An object
+    with less than ``left_surface_min_measured`` of its voxels away is left out."""
+    out = ObjectMap(next_index=objects.next_index)
+    news = [new_map[c] for c in created if c in new_map and len(new_map[c].voxels)]
+    for oid in ids:
+        o = objects[oid]
+        away = np.ones(len(o.voxels), dtype=bool)
+        for n in news:
+            if same_label_kind(o, n, cfg.change):
+                away &= ~o.voxels.has_neighbour(n.voxels, cfg.change.duplicate_radius_vox)
+        # most of it under a new copy: seen again, not judged here
+        if away.mean() >= cfg.change.left_surface_min_measured:
+            out.add(replace(o, voxels=o.voxels.select(away)))
+    return out
 
 
 def _head_noun(label: str) -> str:
