@@ -35,3 +35,23 @@ def test_points_behind_camera_are_outside(synthetic):
     behind = f.pose[:3, 3] - 1.0 * f.pose[:3, 2]
     _, _, inside = project(behind[None], f.intrinsics, f.pose)
     assert not inside[0]
+
+
+def test_project_to_pixels_keeps_the_image_points_with_rounded_pixels() -> None:
+    from dovsg.geometry.camera import project_to_pixels
+    from dovsg.types import Intrinsics
+
+    intr = Intrinsics(10.0, 10.0, 1.5, 1.5, 4, 4)  # a 4 x 4 image, principal point at its centre
+    pts = np.array(
+        [
+            [0.0, 0.0, 1.0],  # u = v = 1.5: rounds to the even pixel 2
+            [-0.199, -0.199, 1.0],  # u = v = -0.49: inside, clipped to pixel 0
+            [0.5, 0.0, 1.0],  # u = 6.5: outside
+            [0.0, 0.0, -1.0],  # behind the camera
+            [0.1, 0.0, 2.0],  # u = 2.0, z = 2
+        ]
+    )
+    idx, u, v, z = project_to_pixels(pts, intr, np.eye(4))
+    assert idx.tolist() == [0, 1, 4]
+    assert u.tolist() == [2, 0, 2] and v.tolist() == [2, 0, 2]
+    np.testing.assert_allclose(z, [1.0, 1.0, 2.0])

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import Config
-from dovsg.geometry.camera import backproject, project
+from dovsg.geometry.camera import backproject, project, project_to_pixels
 from dovsg.geometry.transforms import invert
 from dovsg.geometry.voxels import VoxelSet, point_keys
 from dovsg.mapping.lifting import depth_edges
@@ -126,12 +126,9 @@ def obsolete_in_view(
     if n == 0:
         return out
     intr = view.intrinsics
-    uv, z, inside = project(centres, intr, view.pose)
-    idx = np.flatnonzero(inside)
+    idx, u, v, z = project_to_pixels(centres, intr, view.pose)
     if idx.size == 0:
         return out
-    u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, intr.width - 1)
-    v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, intr.height - 1)
     depth = np.asarray(view.depth, dtype=np.float32)
     with np.errstate(invalid="ignore"):
         usable = np.isfinite(depth) & (depth >= th.depth_min_m) & (depth <= th.depth_max_m)
@@ -139,7 +136,7 @@ def obsolete_in_view(
     if th.edge_margin_px > 0:
         usable &= ~depth_edges(depth, th.edge_jump_m, th.edge_margin_px)
     ok = usable[v, u]
-    idx, u, v = idx[ok], u[ok], v[ok]
+    idx, u, v, z = idx[ok], u[ok], v[ok], z[ok]
     nearest: NDArray[np.float32] = depth
     if th.window_px > 0:
         # ours: the nearest valid surface in a small window must lie behind the voxel, so a
@@ -149,10 +146,10 @@ def obsolete_in_view(
             cv2.erode(np.where(usable, depth, np.inf).astype(np.float32), np.ones((k, k))),
             dtype=np.float32,
         )
-    dz = nearest[v, u].astype(np.float64) - z[idx]
+    dz = nearest[v, u].astype(np.float64) - z
     # ours: a stereo camera's depth noise grows with z^2 (1.8 cm at 2 m, 3.9 cm at 3 m for a
     # D455 at 320x240): the fixed gaps are the method's at close range, noise sets them beyond
-    noise = th.depth_noise_m(z[idx], float(intr.fx))
+    noise = th.depth_noise_m(z, float(intr.fx))
     gone = dz > np.maximum(th.delta_z_m, noise)
     # the colour test only decides the smaller gaps: compare colours there alone (few voxels)
     by_colour = np.flatnonzero(~gone & (dz > np.maximum(th.delta_z_colour_m, noise)))
@@ -167,7 +164,7 @@ def obsolete_in_view(
         # view still observes a point at (within keep_radius voxels) is not seen through
         # the observed points are one pixel footprint (z / f) apart, more on slanted surfaces:
         # the radius grows with depth (keep_footprints pixels), at least keep_radius_vox
-        footprint = z[cand] / min(intr.fx, intr.fy)
+        footprint = z[gone] / min(intr.fx, intr.fy)
         radius = np.clip(
             np.ceil(th.keep_footprints * footprint / th.voxel_size_m),
             th.keep_radius_vox,
@@ -325,18 +322,15 @@ def other_surface_votes(
         if kf.pose is None:
             continue
         intr = kf.intrinsics
-        uv, z, inside = project(centres, intr, kf.pose)
-        idx = np.flatnonzero(inside)
+        idx, u, v, z = project_to_pixels(centres, intr, kf.pose)
         if idx.size == 0:
             continue
-        u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, intr.width - 1)
-        v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, intr.height - 1)
         depth = np.asarray(kf.depth, dtype=np.float32)[v, u].astype(np.float64)
         with np.errstate(invalid="ignore"):
             usable = np.isfinite(depth) & (depth >= th.depth_min_m) & (depth <= th.depth_max_m)
         usable &= ~kf.excluded_mask[v, u]
-        gap = np.maximum(th.delta_z_m, th.depth_noise_m(z[idx], float(intr.fx)))
-        k = np.flatnonzero(usable & (np.abs(depth - z[idx]) <= gap))
+        gap = np.maximum(th.delta_z_m, th.depth_noise_m(z, float(intr.fx)))
+        k = np.flatnonzero(usable & (np.abs(depth - z) <= gap))
         if k.size == 0:
             continue
         observed = kf.rgb[v[k], u[k]].astype(np.float32) / np.float32(255.0)

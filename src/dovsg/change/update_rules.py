@@ -102,7 +102,7 @@ def observed_in_place_shares(
     colour must also lie within that RGB distance of the voxel's: a phone or remote 1-2 cm
     thick that left its table has the table's surface measured within the tolerance of its
     old voxels, in the table's colour."""
-    from dovsg.geometry.camera import project
+    from dovsg.geometry.camera import project_to_pixels
 
     if not objects:
         return {}
@@ -112,12 +112,9 @@ def observed_in_place_shares(
     for v in views:
         if v.pose is None:
             continue
-        uv, z, inside = project(centres, v.intrinsics, v.pose)
-        idx = np.flatnonzero(inside)
-        u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, v.intrinsics.width - 1)
-        w = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, v.intrinsics.height - 1)
+        idx, u, w, z = project_to_pixels(centres, v.intrinsics, v.pose)
         d = np.asarray(v.depth, dtype=np.float64)[w, u]
-        ok = (d > 0) & (np.abs(d - z[idx]) <= tolerance_m) & ~v.excluded_mask[w, u]
+        ok = (d > 0) & (np.abs(d - z) <= tolerance_m) & ~v.excluded_mask[w, u]
         if colour_max is not None:
             seen = np.asarray(v.rgb[w, u], dtype=np.float32) / np.float32(255.0)
             colours = np.asarray(objects_colours[idx], dtype=np.float32)

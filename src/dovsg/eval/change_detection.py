@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from dovsg.geometry.camera import backproject, project
+from dovsg.geometry.camera import backproject, project_to_pixels
 from dovsg.geometry.voxels import VoxelSet, point_keys
 from dovsg.mapping.objects import ObjectMap
 from dovsg.types import RGBDFrame
@@ -237,12 +237,9 @@ def unobserved_changes(
             for v in views:
                 if v.pose is None:
                     continue
-                uv, z, inside = project(centres, v.intrinsics, v.pose)
-                i = np.flatnonzero(inside)
-                u = np.clip(np.rint(uv[i, 0]).astype(np.int64), 0, v.intrinsics.width - 1)
-                w = np.clip(np.rint(uv[i, 1]).astype(np.int64), 0, v.intrinsics.height - 1)
+                i, u, w, z = project_to_pixels(centres, v.intrinsics, v.pose)
                 d = np.asarray(v.depth, dtype=np.float64)[w, u]
-                through[i[(d > 0) & (d > z[i] + gap_m)]] = True
+                through[i[(d > 0) & (d > z + gap_m)]] = True
             if through.mean() >= min_seen_through:
                 continue
         out.append((name, kind))

@@ -58,6 +58,18 @@ def project(
     return np.stack([u, v], axis=1), z, inside
 
 
+def project_to_pixels(
+    points_world: NDArray[Any], intr: Intrinsics, pose: NDArray[Any]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """The points that :func:`project` puts inside the image: their indices, integer pixel
+    columns u and rows v (rounded, clipped to the image), and camera depths z."""
+    uv, z, inside = project(points_world, intr, pose)
+    idx = np.flatnonzero(inside)
+    u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, intr.width - 1)
+    v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, intr.height - 1)
+    return idx, u, v, z[idx]
+
+
 def stride_mask(height: int, width: int, stride: int) -> NDArray[np.bool_]:
     """A pixel grid mask keeping every ``stride``-th row and column (cheap subsampling)."""
     if stride < 1:

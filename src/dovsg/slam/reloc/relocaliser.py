@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import RelocConfig
-from dovsg.geometry.camera import backproject, project
+from dovsg.geometry.camera import backproject, project_to_pixels
 from dovsg.geometry.transforms import transform_points
 from dovsg.slam.reloc.database import KeyframeCloud, KeyframeDatabase
 from dovsg.slam.reloc.features import (
@@ -141,12 +141,9 @@ class FeatureRelocaliser:
         keep = np.zeros(len(xyz), dtype=bool)
         margin = float(self.cfg.icp_visibility_margin_m)
         for view in views:
-            uv, z, inside = project(xyz, view.intrinsics, base_pose @ camera_to_base(view))
-            idx = np.flatnonzero(inside)
-            u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, view.intrinsics.width - 1)
-            v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, view.intrinsics.height - 1)
+            idx, u, v, z = project_to_pixels(xyz, view.intrinsics, base_pose @ camera_to_base(view))
             d = np.asarray(view.depth)[v, u]
-            keep[idx[(d > 0) & (np.abs(z[idx] - d) < margin)]] = True
+            keep[idx[(d > 0) & (np.abs(z - d) < margin)]] = True
         return keep
 
     def covering_keyframes(
@@ -165,13 +162,12 @@ class FeatureRelocaliser:
             xyz = self.database.cloud([kf], coarsest).xyz
             seen: set[int] = set()
             for k, view in enumerate(views):
-                uv, z, inside = project(xyz, view.intrinsics, base_pose @ camera_to_base(view))
-                idx = np.flatnonzero(inside)
-                w, h = view.intrinsics.width, view.intrinsics.height
-                u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, w - 1)
-                v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, h - 1)
+                _, u, v, z = project_to_pixels(
+                    xyz, view.intrinsics, base_pose @ camera_to_base(view)
+                )
+                w = view.intrinsics.width
                 d = np.asarray(view.depth)[v, u]
-                near = (d > 0) & (np.abs(z[idx] - d) < margin)
+                near = (d > 0) & (np.abs(z - d) < margin)
                 cells = (v[near] // cell) * (w // cell + 1) + u[near] // cell + k * 10**7
                 seen.update(np.unique(cells).tolist())
             covers.append(seen)
