@@ -11,6 +11,7 @@ from dovsg.graph.relations import RULE_FLOOR, RULE_SUPPORT, RULE_UNSUPPORTED
 from dovsg.graph.shapes import filled_footprint, volume_hull
 from dovsg.mapping.objects import MapObject
 from dovsg.types import FLOOR_ID, Relation
+from tests.graph.drawer_layout import tv_stand_with_drawer
 
 
 def test_kitchen_relations_match_construction() -> None:
@@ -324,28 +325,9 @@ def test_handle_before_a_drawer_whose_front_no_view_saw_belongs_to_it_by_its_box
     assert g.parent("h") == "d" and g.edges["h"].rule != RULE_BELONG_BOX
 
 
-def _tv_stand_with_drawer(pull: float, pad_y: tuple[float, float]) -> list[MapObject]:
-    """A tv stand (its face at y = 1.35) whose drawer the views see only where it stands out
-    of the stand: its front (pulled ``pull`` m towards -y) and the bottom board out to the
-    face; a game controller lies on the board at ``pad_y``."""
-    v = 0.01
-    stand = box_voxels((0.75, 1.35, 0.0), (2.25, 1.9, 0.6), v, surface=True)
-    y0 = 1.35 - pull
-    front = box_voxels((1.45, y0, 0.07), (2.2, y0 + 0.02, 0.5), v)
-    board = box_voxels((1.45, y0 + 0.02, 0.07), (2.2, 1.35, 0.09), v)
-    handle = box_voxels((1.7, y0 - 0.03, 0.25), (1.95, y0, 0.29), v)
-    pad = box_voxels((1.84, pad_y[0], 0.09), (1.98, pad_y[1], 0.15), v, surface=True)
-    return [
-        MapObject("stand", "tv stand", stand),
-        MapObject("d", "drawer", front.union(board), is_part=True),
-        MapObject("h", "handle", handle, is_part=True),
-        MapObject("pad", "game controller", pad),
-    ]
-
-
 def test_what_lies_in_a_drawer_behind_the_furniture_s_face_is_inside_the_drawer() -> None:
     # the controller lies half behind the stand's face, beyond the drawer's seen box (y 1.35)
-    g = build_graph(_tv_stand_with_drawer(0.27, (1.29, 1.43)))
+    g = build_graph(tv_stand_with_drawer(0.27, (1.29, 1.43)))
     assert (g.parent("d"), g.edges["d"].relation) == ("stand", Relation.BELONG)
     assert (g.parent("h"), g.edges["h"].relation) == ("d", Relation.BELONG)
     assert (g.parent("pad"), g.edges["pad"].relation) == ("d", Relation.INSIDE)
@@ -354,7 +336,7 @@ def test_what_lies_in_a_drawer_behind_the_furniture_s_face_is_inside_the_drawer(
     from dovsg.graph.relations import RelationRules, object_info
 
     cfg = Config()
-    objs = _as_dict(_tv_stand_with_drawer(0.27, (1.29, 1.43)))
+    objs = _as_dict(tv_stand_with_drawer(0.27, (1.29, 1.43)))
     infos = {k: object_info(o, cfg.classes, cfg.graph) for k, o in objs.items()}
     assert infos["pad"].hi[1] > infos["d"].hi[1] + 0.05
     rules = RelationRules(objs, infos, cfg.graph, cfg.classes)
@@ -364,7 +346,7 @@ def test_what_lies_in_a_drawer_behind_the_furniture_s_face_is_inside_the_drawer(
     lo, hi = rules.reach_box("d")
     assert hi[1] == pytest.approx(infos["stand"].hi[1]) and lo[2] == infos["d"].lo[2]
     # a controller on the stand's top is on it, not in the drawer below
-    objs2 = _tv_stand_with_drawer(0.27, (1.29, 1.43))
+    objs2 = tv_stand_with_drawer(0.27, (1.29, 1.43))
     objs2[3] = MapObject(
         "pad", "game controller", box_voxels((1.84, 1.5, 0.6), (1.98, 1.64, 0.66), 0.01)
     )

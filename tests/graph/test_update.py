@@ -12,6 +12,7 @@ from dovsg.graph import SceneGraph, build_graph, changed_object_ids, update_grap
 from dovsg.graph.layouts import box_voxels, kitchen
 from dovsg.mapping.objects import MapObject
 from dovsg.types import Relation
+from tests.graph.drawer_layout import tv_stand_with_drawer
 
 VOXEL = 0.02
 LABELS = ["table", "mug", "box", "tray", "book", "handle", "drawer", "knob", "cabinet", "crate"]
@@ -174,11 +175,9 @@ def test_update_from_a_graph_read_back_from_json() -> None:
 
 
 def test_a_drawer_pulled_out_updates_what_lies_in_its_reach_like_a_rebuild() -> None:
-    from tests.graph.test_relations import _tv_stand_with_drawer
-
-    closed = _tv_stand_with_drawer(0.02, (1.36, 1.5))  # the controller inside the stand
+    closed = tv_stand_with_drawer(0.02, (1.36, 1.5))  # the controller inside the stand
     g0 = build_graph(closed)
-    opened = _tv_stand_with_drawer(0.27, (1.29, 1.43))
+    opened = tv_stand_with_drawer(0.27, (1.29, 1.43))
     # the drawer and the controller changed (the controller slid out with the drawer)
     local = update_graph(g0, opened, {"d", "h", "pad"})
     full = build_graph(opened)

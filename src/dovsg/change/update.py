@@ -60,6 +60,7 @@ from dovsg.change.removal import (
     remove_obsolete,
 )
 from dovsg.change.report import change_report
+from dovsg.change.thin_objects import appeared_surface_shares, left_surface_shares
 from dovsg.change.update_rules import (
     _extent,
     absorb_duplicate,
@@ -71,9 +72,7 @@ from dovsg.change.update_rules import (
     keep_measured_in_place,
     merge_new_duplicates,
     observed_in_place_shares,
-    other_surface_now_shares,
     restore_merged,
-    same_label_kind,
     seen_empty_shares,
     split_local,
 )
@@ -164,24 +163,8 @@ def update_objects(
     # fold), it may be where it went (re-identified below; ours, see partly_gone)
     th = RemovalThresholds.of(cfg)
     # a thin stored object is never seen through when it leaves: the views show the surface
-    # it lay on in its place (ours, see partly_gone)
-    big = cfg.change.reid_unseen_max_extent_m
-    still = [
-        o.id
-        for o in objects
-        if o.id in local_before
-        and o.id in new_map
-        and not o.is_part
-        and new_map[o.id].n_detections == o.n_detections
-        and _extent(o) <= big
-    ]
-    other_now = other_surface_now_shares(
-        _away_from_new(objects, still, new_map, created, cfg),
-        still,
-        views,
-        th,
-        cfg.change.left_surface_min_measured,
-    )
+    # it lay on in its place (ours, see left_surface_shares)
+    other_now = left_surface_shares(objects, local_before, new_map, created, views, th, cfg)
     leaving = {o.id for o in partly_gone(objects, new_map, removal, cfg.change, other_now)}
     confirmed = before - leaving
     created = [c for c in created if not absorb_duplicate(new_map, c, confirmed, cfg)]
@@ -207,24 +190,9 @@ def update_objects(
     pending = [c for c in created if c not in renames]
     share_empty = seen_empty_shares(new_map, pending, keyframes, th) if keyframes else {}
     # a thin thing laid on a surface is never seen through: the stored views saw the surface
-    # below in its own colour (ours, see other_surface_before). Parts, and pieces of furniture
-    # a move uncovered (a low table's top under a box that moved), are not judged this way.
-    # by head noun: a "low table" the detector named now is a table (English compounds)
-    furniture = {
-        _head_noun(n)
-        for n in [*cfg.perception.large_classes]
-        + [o.label for o in objects if o.is_part or _extent(o) > big]
-    }
-    thin = [
-        c
-        for c in pending
-        if share_empty.get(c, 1.0) < cfg.change.appeared_seen_empty_fraction
-        and not new_map[c].is_part
-        and _head_noun(new_map[c].label) not in furniture
-        and _extent(new_map[c]) <= big
-    ]
-    share_other = (
-        seen_empty_shares(new_map, thin, keyframes, th, other_surface=True) if thin else {}
+    # below in its own colour (ours, see appeared_surface_shares)
+    share_other = appeared_surface_shares(
+        objects, new_map, pending, share_empty, keyframes, th, cfg
     )
     appeared = [
         c
@@ -359,33 +327,6 @@ def update_objects(
             "changes": t3 - t2,
         },
     )
-
-
-def _away_from_new(
-    objects: ObjectMap, ids: Sequence[str], new_map: ObjectMap, created: Sequence[str], cfg: Config
-) -> ObjectMap:
-    """The stored objects ``ids`` with only their voxels away from every new object of their
-    kind (beyond ``duplicate_radius_vox``): where a new copy lies on a stored one, the views
-    see that copy, which a stored voxel colour blended with the table beneath calls "another
-    surface" (a set of keys re-detected in place was taken for keys that left). An object
-    with less than ``left_surface_min_measured`` of its voxels away is left out."""
-    out = ObjectMap(next_index=objects.next_index)
-    news = [new_map[c] for c in created if c in new_map and len(new_map[c].voxels)]
-    for oid in ids:
-        o = objects[oid]
-        away = np.ones(len(o.voxels), dtype=bool)
-        for n in news:
-            if same_label_kind(o, n, cfg.change):
-                away &= ~o.voxels.has_neighbour(n.voxels, cfg.change.duplicate_radius_vox)
-        # most of it under a new copy: seen again, not judged here
-        if away.mean() >= cfg.change.left_surface_min_measured:
-            out.add(replace(o, voxels=o.voxels.select(away)))
-    return out
-
-
-def _head_noun(label: str) -> str:
-    words = label.strip().lower().split()
-    return words[-1] if words else ""
 
 
 @dataclass

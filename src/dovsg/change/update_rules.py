@@ -3,7 +3,8 @@ merges undone, duplicates and re-sighted objects folded in (pure functions on ob
 :mod:`dovsg.change.update` runs them). The pairing rules of re-identification are in
 :mod:`dovsg.change.reid_pairs`, how parts move with their moved owner (a pulled drawer's
 handle) in :mod:`dovsg.change.part_motion`, small moves of a few centimetres in
-:mod:`dovsg.change.minor_moves`."""
+:mod:`dovsg.change.minor_moves`, thin objects that appear or leave in
+:mod:`dovsg.change.thin_objects`."""
 
 from __future__ import annotations
 
@@ -23,7 +24,6 @@ from dovsg.change.removal import (
     RemovalOutcome,
     RemovalThresholds,
     other_surface_before,
-    other_surface_votes,
     seen_empty_before,
 )
 from dovsg.config import ChangeConfig, Config
@@ -57,37 +57,6 @@ def seen_empty_shares(
     )
     starts = np.cumsum([0] + [len(v) for v in vox])
     return {c: float(seen[starts[k] : starts[k + 1]].mean()) for k, c in enumerate(ids)}
-
-
-def other_surface_now_shares(
-    objects: ObjectMap,
-    ids: Sequence[str],
-    views: Sequence[RGBDFrame],
-    th: RemovalThresholds,
-    min_measured: float,
-) -> dict[str, float]:
-    """Per stored object: the share of its voxels the views measured at their depth where
-    most of them saw another surface (see :func:`dovsg.change.removal.other_surface_votes`),
-    among those measured; 0 when under ``min_measured`` of its voxels were measured (a view
-    that shows a corner of the place says nothing of the rest)."""
-    ids = [c for c in ids if c in objects and len(objects[c].voxels)]
-    if not ids:
-        return {}
-    vox = [objects[c].voxels for c in ids]
-    at, differs = other_surface_votes(
-        np.concatenate([v.centres() for v in vox]),
-        np.concatenate([v.colours for v in vox]),
-        views,
-        th,
-    )
-    starts = np.cumsum([0] + [len(v) for v in vox])
-    out = {}
-    for k, c in enumerate(ids):
-        a, d = at[starts[k] : starts[k + 1]], differs[starts[k] : starts[k + 1]]
-        measured = a > 0
-        share = float((2 * d[measured] > a[measured]).mean()) if measured.any() else 0.0
-        out[c] = share if measured.mean() >= min_measured else 0.0
-    return out
 
 
 def observed_in_place_shares(

@@ -171,8 +171,9 @@ def _run_trial(room: _Room, level: str, k: int, seed: int, cfg: Config) -> _Outc
         true_views = []
         for o in obs:
             r = open_dataset(o.folder)
-            true_views += [r.frame(i) for i in range(len(r))]
-            for name, vs in reader_instance_voxels(r, range(len(r)), size).items():
+            frames = [r.frame(i) for i in range(len(r))]
+            true_views += frames
+            for name, vs in reader_instance_voxels(r, range(len(r)), size, frames).items():
                 new_truth[name] = vs if name not in new_truth else new_truth[name].union(vs)
         unobserved = unobserved_changes(truth, new_truth, state.scan_truth, true_views)
         new_match = match_objects(

@@ -53,14 +53,18 @@ def instance_voxels(
     return out
 
 
-def reader_instance_voxels(reader: Any, indices: Iterable[int], size: float) -> dict[str, VoxelSet]:
+def reader_instance_voxels(
+    reader: Any,
+    indices: Iterable[int],
+    size: float,
+    frames: Sequence[RGBDFrame] | None = None,
+) -> dict[str, VoxelSet]:
     """:func:`instance_voxels` of a simulator scan or observation folder (its frames and
-    ground-truth instance masks at ``indices``)."""
+    ground-truth instance masks at ``indices``); ``frames``: those frames, already read."""
     idx = list(indices)
     names = {int(k): str(v["id"]) for k, v in reader.gt_instances.items()}
-    return instance_voxels(
-        (reader.frame(i) for i in idx), (reader.gt_instance_mask(i) for i in idx), names, size
-    )
+    views = frames if frames is not None else (reader.frame(i) for i in idx)
+    return instance_voxels(views, (reader.gt_instance_mask(i) for i in idx), names, size)
 
 
 def match_objects(
