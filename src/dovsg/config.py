@@ -966,6 +966,13 @@ class SimConfig:
     visible_min_pixels: int = param(
         40, "ours", "pixels (at 640x480, scaled by image area) for 'visible' in a view"
     )
+    visible_min_views: int = param(
+        2,
+        "ours",
+        "views of one robot stop that must each show a change's object with visible_min_pixels "
+        "for the change to count as observable (the update fuses a new object from >= 2 "
+        "detections, paper)",
+    )
     robot_base_noise_m: float = param(0.05, "ours", "odometry error of base_pose_guess")
     robot_base_noise_deg: float = param(2.0, "ours", "odometry heading error of base_pose_guess")
     trial_attempts: int = param(30, "ours", "regenerations before a trial is given up")

@@ -146,15 +146,27 @@ def free_stops(ctx: Context, target: NDArray[np.float64]) -> list[NDArray[np.flo
 
 
 def visible_from_stops(
-    ctx: Context, inst: Instance, stops: list[NDArray[np.float64]]
+    ctx: Context,
+    inst: Instance,
+    stops: list[NDArray[np.float64]],
+    views: int | None = None,
 ) -> tuple[int, NDArray[np.float64] | None]:
-    """Most pixels of ``inst`` over the robot's observation views at ``stops``."""
+    """How well the best of ``stops`` shows ``inst``, and that stop.
+
+    The measure is the pixels of the ``views``-th best observation view at a stop (default
+    ``sim.visible_min_views``): with 2, an object only one view of the stop shows scores that
+    view's second, i.e. ~0. A memory update makes a new object only from two or more
+    detections (the paper's fusion rule), so a change only one view shows is not observable to
+    any method that follows it (ours)."""
+    need = max(1, ctx.cfg.sim.visible_min_views if views is None else views)
     best, where = 0, None
     for base in stops:
-        for _, cam in ctx.robot.cameras_at(base):
-            n = ctx.pixels(cam, inst)
-            if n > best:
-                best, where = n, base
+        counts = sorted(
+            (ctx.pixels(cam, inst) for _, cam in ctx.robot.cameras_at(base)), reverse=True
+        )
+        n = counts[need - 1] if len(counts) >= need else 0
+        if n > best:
+            best, where = n, base
     return best, where
 
 

@@ -99,8 +99,14 @@ def _minor(ctx: Context) -> list[dict[str, Any]]:
                 and s.minor_min_m <= moved <= s.minor_max_m
                 and ctx.pixels(ctx.scan_poses[frames[0]], inst) >= ctx.min_pixels
             )
-            if ok:
-                ctx.stops = free_stops(ctx, instance_centre(w, inst))[:1]
+            # the stop must show the object in two views, as for the other levels
+            seen, stop = (
+                visible_from_stops(ctx, inst, free_stops(ctx, instance_centre(w, inst))[:4])
+                if ok
+                else (0, None)
+            )
+            if seen >= ctx.min_pixels and stop is not None:
+                ctx.stops = [stop]
                 return [
                     _entry(
                         "moved",

@@ -345,10 +345,29 @@ def _describe(
     }
 
 
-# bump when the executable draw's checks change: cached failures expire (8: colour + support
-# names; the office's earlier failures would otherwise skip the draws that now succeed)
-DRAW_VERSION = 8
+# bump when a draw's checks change: cached failures expire and trials drawn before are drawn
+# again (8: colour + support names; 9: a change must show in two views of its stop)
+DRAW_VERSION = 9
 FAILED_DRAWS = "failed-draws.json"
+
+
+def current_trial(folder: Path) -> bool:
+    """Does ``folder`` hold a trial drawn by this version's checks? A trial drawn by older
+    checks is deleted with its change folder (so stale stops cannot linger) to be drawn again."""
+    import json
+    import shutil
+
+    path = Path(folder) / "trial.json"
+    if not path.is_file():
+        return False
+    try:
+        version = json.loads(path.read_text(encoding="utf-8")).get("draw_version")
+    except (OSError, ValueError):
+        version = None
+    if version == DRAW_VERSION:
+        return True
+    shutil.rmtree(folder)
+    return False
 
 
 def _draw_key(nav_voxels: Sequence[Any] | None, nav_floor: Any = None) -> str:
@@ -445,6 +464,7 @@ def generate_trials(
             if trial is not None:
                 trial["attempts"] = attempt + 1
                 trial["executable"] = executable
+                trial["draw_version"] = DRAW_VERSION
                 written.append(atomic_write_json(out / "trial.json", trial))
                 break
             if executable:

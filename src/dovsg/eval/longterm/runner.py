@@ -13,6 +13,7 @@ parallel worker processes, resumable and bounded by a time budget.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -38,6 +39,7 @@ from dovsg.eval.longterm.trialset import (
     trial_keys,
 )
 from dovsg.fsutil import atomic_write_json
+from dovsg.sim.trials import current_trial
 
 Progress = Callable[[str], None]
 
@@ -94,6 +96,7 @@ def _episode_job(
         )
         return json.loads(err.read_text(encoding="utf-8"))
     log["load_avg"] = list(os.getloadavg())
+    log["trial_sha256"] = trial_digest(paths.trial(key) / "trial.json")
     atomic_write_json(out, log)
     if err.exists():
         err.unlink()
@@ -120,13 +123,27 @@ def failed_log(key: TrialKey, method: str) -> dict[str, Any]:
     }
 
 
-def read_log(path: Path) -> dict[str, Any] | None:
-    """A finished episode's log, or None when absent or unreadable (then it is rerun)."""
+def trial_digest(trial_json: Path) -> str | None:
+    """SHA-256 of a trial file, None when it is missing: the key an episode log keeps of the
+    trial it ran (a trial drawn again by newer checks makes the old logs stale)."""
+    try:
+        return hashlib.sha256(trial_json.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def read_log(path: Path, trial_sha256: str | None = None) -> dict[str, Any] | None:
+    """A finished episode's log, or None when absent, unreadable or (with ``trial_sha256``)
+    run on another draw of its trial: then it is rerun."""
     try:
         data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return data if data.get("schema") == "dovsg.longterm_episode" else None
+    if data.get("schema") != "dovsg.longterm_episode":
+        return None
+    if trial_sha256 is not None and data.get("trial_sha256") != trial_sha256:
+        return None
+    return data
 
 
 def run_longterm(
@@ -163,7 +180,13 @@ def run_longterm(
     todo: list[tuple[TrialKey, str]] = []
     for key in keys:
         for m in methods:
-            got = read_log(paths.log(key, m))
+            # a log counts only for the current draw of its trial (no trial file yet: none)
+            trial = paths.trial(key)
+            got = (
+                read_log(paths.log(key, m), trial_digest(trial / "trial.json"))
+                if current_trial(trial)
+                else None
+            )
             if got is not None:
                 logs.append(got)
                 reused += 1

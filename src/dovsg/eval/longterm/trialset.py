@@ -257,7 +257,7 @@ def ensure_trials(
     paths: Paths, room: str, seed: int, level: str, count: int, cfg: Config
 ) -> list[Path]:
     """The room's first ``count`` executable trials of ``level`` (generated when missing)."""
-    from dovsg.sim.trials import generate_trials
+    from dovsg.sim.trials import current_trial, generate_trials
 
     room_id = f"{room}-s{seed}"
     run = paths.run(room_id)
@@ -272,7 +272,7 @@ def ensure_trials(
     out = []
     for k in range(count):
         trial = run / TRIAL_FOLDER / f"{level}-{k}" / "trial.json"
-        if not trial.is_file():
+        if not current_trial(trial.parent):
             generate_trials(
                 run,
                 level,
