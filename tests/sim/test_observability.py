@@ -14,7 +14,7 @@ from dovsg.sim.change_context import visible_from_stops
 from dovsg.sim.trials import DRAW_VERSION, current_trial
 
 
-def _ctx(pixels_per_stop: dict[int, list[int]]) -> Any:
+def _ctx(pixels_per_stop: dict[int, list[int]], min_views: int | None = None) -> Any:
     """A context whose stop k's views show the object with the given pixel counts."""
 
     def cameras_at(base: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -25,7 +25,10 @@ def _ctx(pixels_per_stop: dict[int, list[int]]) -> Any:
         return pixels_per_stop[int(cam[0])][int(cam[1])]
 
     return SimpleNamespace(
-        cfg=Config(), robot=SimpleNamespace(cameras_at=cameras_at), pixels=pixels
+        cfg=Config(),
+        robot=SimpleNamespace(cameras_at=cameras_at),
+        pixels=pixels,
+        min_views=min_views,
     )
 
 
@@ -45,6 +48,9 @@ def test_a_change_one_view_shows_is_not_observable_by_default() -> None:
     n, stop = visible_from_stops(_ctx({0: [500, 0, 0]}), None, [_stop(0)])
     assert n == 0 and stop is None
     assert visible_from_stops(_ctx({0: [9]}), None, [_stop(0)], views=3) == (0, None)
+    # the long-term trials and the demo set one view on their context
+    n, stop = visible_from_stops(_ctx({0: [500, 0, 0]}, min_views=1), None, [_stop(0)])
+    assert n == 500 and stop is not None
 
 
 def test_trials_drawn_by_older_checks_are_deleted_to_be_drawn_again(tmp_path: Path) -> None:

@@ -254,6 +254,7 @@ def _second_change(
     for attempt in range(cfg.sim.trial_attempts):
         with SimWorld(load_world(src)) as world:
             ctx = make_context(world, run, cfg, np.random.default_rng([seed, 97, attempt]))
+            ctx.min_views = 1  # as for the long-term trials (sim/trials.py)
             by_gt = {i.gt_id: i for i in world.instances}
             places = [
                 instance_centre(world, by_gt[task1["object"]]),

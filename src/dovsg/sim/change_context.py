@@ -39,6 +39,7 @@ class Context:
     min_pixels: int = 0
     stops: list[NDArray[np.float64]] = field(default_factory=list)  # base poses worth observing
     nameable: Callable[[Instance], bool] | None = None  # trials: objects an instruction can name
+    min_views: int | None = None  # views of a stop that must show a change (None: the config's)
 
     def ever_seen(self, inst: Instance) -> bool:
         return max(self.seen.get(inst.instance_id, {}).values(), default=0) >= self.min_pixels
@@ -154,11 +155,13 @@ def visible_from_stops(
     """How well the best of ``stops`` shows ``inst``, and that stop.
 
     The measure is the pixels of the ``views``-th best observation view at a stop (default
-    ``sim.visible_min_views``): with 2, an object only one view of the stop shows scores that
-    view's second, i.e. ~0. A memory update makes a new object only from two or more
-    detections (the paper's fusion rule), so a change only one view shows is not observable to
-    any method that follows it (ours)."""
-    need = max(1, ctx.cfg.sim.visible_min_views if views is None else views)
+    ``ctx.min_views``, else ``sim.visible_min_views``): with 2, an object only one view of the
+    stop shows scores that view's second, i.e. ~0. A memory update makes a new object only from
+    two or more detections (the paper's fusion rule), so a change only one view shows is not
+    observable to any method that follows it (ours)."""
+    if views is None:
+        views = ctx.cfg.sim.visible_min_views if ctx.min_views is None else ctx.min_views
+    need = max(1, views)
     best, where = 0, None
     for base in stops:
         counts = sorted(

@@ -154,6 +154,11 @@ def _try_trial(
 ) -> dict[str, Any] | None:
     with SimWorld(load_world(run / "gt" / "world.json")) as world:
         ctx = make_context(world, run, cfg, np.random.default_rng([seed, 41, LEVELS.index(level)]))
+        if executable:
+            # one view suffices for a long-term trial (the change bench asks two views of its
+            # one stop): the robot passes several stops in task 1, and the looser test can
+            # only make dovsg's task harder (the baselines do not map the change from them)
+            ctx.min_views = 1
         initial_names = instruction_names(world)
         before = ground_truth_graph(world, cfg.classes, cfg.graph.inside_ratio)
         by_support: dict[str, str] = {}
