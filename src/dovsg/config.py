@@ -576,6 +576,13 @@ class ChangeConfig:
         "a new object this much within reach of a small stored object's voxels is that object "
         "whatever its label (a tangerine re-detected where the map holds it as 'orange')",
     )
+    in_place_fold_radius_vox: int = param(
+        1,
+        "ours: bench changes",
+        "the reach of that any-label test, in voxels: one object filling another's place lies "
+        "on its voxels; a bottle put against a picture frame lies within 2 voxels of it (0.56) "
+        "but only 0.16 within 1",
+    )
     moved_min_added_only_m: float = param(
         0.05,
         "ours: bench changes",
@@ -600,6 +607,13 @@ class ChangeConfig:
         "a stored object touching a new one of its kind moved to it only when the views saw "
         "through at least this many of its voxels (mapping.min_voxels, the smallest object: "
         "a salt shaker in place lost 3 to noise, a lotion moved 5 cm 28)",
+    )
+    moved_copy_min_share: float = param(
+        0.15,
+        "ours: bench changes",
+        "... and when the new copy holds at least this share of its voxels: one view's mask "
+        "fragment labelled like it (10 voxels beside a 245-voxel cup, 4 %) is a piece of "
+        "something, not the object moved",
     )
     in_place_tolerance_m: float = param(
         0.03, "ours", "a stored voxel is measured in place when a view's depth there is this close"

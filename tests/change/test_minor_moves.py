@@ -3,6 +3,8 @@ to fold back, when the views saw the stored one leave."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -71,6 +73,19 @@ def test_no_move_without_the_views_evidence(redetected: bool, removed: int) -> N
     # re-detected now (a detection joined it where it is), or a few voxels lost to noise
     old, new_map, cid = _pair(redetected)
     assert moved_copies(new_map, [cid], old, _removal(old, removed), [], Config()) == {}
+
+
+def test_a_mask_fragment_beside_it_is_not_its_copy() -> None:
+    old, new_map, cid = _pair()
+    piece = new_map[cid].voxels
+    keep = np.zeros(len(piece), dtype=bool)
+    keep[: max(1, int(0.1 * len(old["o1"].voxels)))] = True  # 10 % of the stored voxels
+    new_map[cid].voxels = piece.select(keep)
+    cfg = Config()
+    assert moved_copies(new_map, [cid], old, _removal(old, 28), [], cfg) == {}
+    assert "o1" in new_map
+    loose = replace(cfg, change=replace(cfg.change, moved_copy_min_share=0.0))
+    assert moved_copies(new_map, [cid], old, _removal(old, 28), [], loose) == {cid: "o1"}
 
 
 def test_another_kind_beside_it_is_not_its_copy() -> None:

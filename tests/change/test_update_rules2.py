@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from dovsg.change.removal import RemovalOutcome
@@ -95,3 +97,33 @@ def test_colour_rescues_a_same_label_pair_with_a_weak_crop_feature() -> None:
     assert same_kind(old, recoloured, cfg) is None
     other_label = MapObject("o4", "cup", red, moved.visual_feature)
     assert same_kind(old, other_label, cfg) is None
+
+
+def test_an_object_of_another_label_folds_only_when_it_lies_on_the_small_one() -> None:
+    from dovsg.change.update_rules import absorb_duplicate
+
+    cfg = Config()
+    text = {"orange": _feat(1, 0), "tangerine": _feat(0, 1), "bottle": _feat(0.6, 0.8)}
+
+    def thing(oid: str, label: str, lo: tuple, hi: tuple) -> MapObject:
+        return MapObject(oid, label, _box(lo, hi), text_feature=text[label])
+
+    def objects(*objs: MapObject) -> ObjectMap:
+        m = ObjectMap()
+        for o in objs:
+            m.add(o)
+        return m
+
+    # re-detected in place under another name (text cosine 0): folded into the stored one
+    orange = thing("o1", "orange", (0, 0, 0), (0.06, 0.06, 0.06))
+    m = objects(orange, thing("o9", "tangerine", (0.005, 0, 0), (0.065, 0.06, 0.06)))
+    assert absorb_duplicate(m, "o9", {"o1"}, cfg) and "o9" not in m
+    # a bottle put against a picture frame: within 2 voxels of it, not on it
+    frame = thing("o2", "orange", (0, 0, 0), (0.2, 0.01, 0.25))
+    bottle = thing("o8", "bottle", (0.05, 0.015, 0), (0.1, 0.034, 0.2))  # 2 layers
+    m = objects(frame, bottle)
+    reach = cfg.change.duplicate_radius_vox
+    assert bottle.voxels.has_neighbour(frame.voxels, reach).mean() >= 0.5
+    assert not absorb_duplicate(m, "o8", {"o2"}, cfg) and "o8" in m
+    loose = replace(cfg, change=replace(cfg.change, in_place_fold_radius_vox=reach))
+    assert absorb_duplicate(m, "o8", {"o2"}, loose) and "o8" not in m  # the rule before

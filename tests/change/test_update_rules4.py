@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from dovsg.change.reid_pairs import pair_lone_kinds
 from dovsg.config import Config
@@ -33,6 +34,10 @@ def test_a_lone_pair_of_one_kind_is_one_object_moved() -> None:
     cup.text_feature = _unit(0.0)
     assert pair_lone_kinds([duck], [cup], cfg) == {}
     assert pair_lone_kinds([duck], [_small("o6", "toy duck", 2.0, 0.2)], cfg) == {}
+    # nor a mask fragment of one view (a few voxels of its kind): it is no object moved
+    piece = _small("o5", "toy duck", 2.0, 0.9)
+    piece.voxels = piece.voxels.select(np.arange(len(piece.voxels)) < 0.1 * len(duck.voxels))
+    assert pair_lone_kinds([duck], [piece], cfg) == {}
 
 
 def test_lone_pairs_need_small_whole_objects() -> None:
@@ -43,6 +48,24 @@ def test_lone_pairs_need_small_whole_objects() -> None:
     part = _small("o2", "handle", 0.0, 1.0, part=True)
     part2 = _small("o8", "handle", 1.0, 0.9, part=True)
     assert pair_lone_kinds([part], [part2], cfg) == {}
+
+
+def test_a_small_object_with_a_few_far_bleed_voxels_still_pairs() -> None:
+    from dovsg.change.update_rules import core_extent
+
+    cfg = Config().change
+    case = _small("o1", "glasses case", 0.0, 1.0)
+    moved = _small("o9", "glasses case", 2.0, 0.6)
+    # mask bleed onto the shelf behind it: a few voxels 0.4 and 0.3 m away
+    halo = _box((2.5, 0.0, 0.0), (2.52, 0.02, 0.02)).union(_box((1.7, 0.0, 0.0), (1.72, 0.02, 0.0)))
+    moved.voxels = moved.voxels.union(halo)
+    assert (
+        core_extent(moved) < 0.15 < cfg.reid_unseen_max_extent_m < moved.voxels.bounds()[1][0] - 1.7
+    )
+    assert pair_lone_kinds([case], [moved], cfg) == {"o9": "o1"}
+    # an object over max_voxels is not small: its whole box counts
+    table = MapObject("o2", "table", _box((0, 0, 0), (1.0, 0.5, 0.9)), _unit(1.0), _unit(1.0))
+    assert core_extent(table) == pytest.approx(max(np.subtract(*table.voxels.bounds()[::-1])))
 
 
 def test_synonymous_labels_pair_by_text() -> None:

@@ -48,7 +48,8 @@ def moved_copies(
     had 1 voxel in place and 28 seen through beside its new copy, which lay three quarters
     off the old voxels, its look changed by the new background (visual cosine 0.70, under any
     re-identification gate); a plate moved 19 cm, 160 seen through and none in place, had its
-    new copy folded into its box. Small whole objects only. Runs after
+    new copy folded into its box. Small whole objects only, and copies holding at least
+    ``moved_copy_min_share`` of the stored object's voxels (not a mask fragment). Runs after
     :func:`absorb_duplicate`, so a copy lying on the stored voxels stays that object.
     """
     c = cfg.change
@@ -74,6 +75,7 @@ def moved_copies(
                 or prev.is_part
                 or removed < max(c.moved_copy_min_removed, 1)
                 or not len(now.voxels)
+                or len(new.voxels) < c.moved_copy_min_share * len(prev.voxels)
                 or _extent(prev) > c.reid_unseen_max_extent_m
                 or not same_label_kind(now, new, c)
             ):

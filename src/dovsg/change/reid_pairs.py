@@ -15,7 +15,7 @@ from dovsg.change.detect import feature_cosine
 from dovsg.change.removal import (
     RemovalOutcome,
 )
-from dovsg.change.update_rules import _extent, same_label_kind
+from dovsg.change.update_rules import _extent, core_extent, same_label_kind
 from dovsg.config import ChangeConfig
 from dovsg.mapping.objects import MapObject, ObjectMap
 
@@ -60,12 +60,16 @@ def pair_lone_kinds(
     plus an appearance. When the lost object has exactly one new object of its kind (same label,
     or text cosine >= ``reid_pair_text_min``) and that one exactly one lost candidate, nothing
     else explains them: one object moved. A visual cosine below ``reid_pair_visual_floor`` still
-    keeps them apart; parts and furniture (> ``reid_unseen_max_extent_m``) never pair this way.
+    keeps them apart, and so does a new object under ``moved_copy_min_share`` of the lost
+    one's voxels (a mask fragment); parts and furniture (> ``reid_unseen_max_extent_m``, judged
+    on their largest piece: :func:`~dovsg.change.update_rules.core_extent`) never pair this way.
     """
     pair_cfg = replace(cfg, reid_text_min=cfg.reid_pair_text_min)
 
     def eligible(o: MapObject) -> bool:
-        return not o.is_part and len(o.voxels) > 0 and _extent(o) <= cfg.reid_unseen_max_extent_m
+        return (
+            not o.is_part and len(o.voxels) > 0 and core_extent(o) <= cfg.reid_unseen_max_extent_m
+        )
 
     olds = [o for o in lost if eligible(o)]
     news = [n for n in created if eligible(n)]
@@ -74,6 +78,7 @@ def pair_lone_kinds(
         for o in olds
         for n in news
         if same_label_kind(o, n, pair_cfg)
+        and len(n.voxels) >= cfg.moved_copy_min_share * len(o.voxels)  # not a mask fragment
         and (v := feature_cosine(o.visual_feature, n.visual_feature)) is not None
         and v >= cfg.reid_pair_visual_floor
     ]

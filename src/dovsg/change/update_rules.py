@@ -327,6 +327,26 @@ def _extent(obj: MapObject) -> float:
     return float(np.max(hi - lo)) if len(obj.voxels) else 0.0
 
 
+def core_extent(obj: MapObject, link_vox: int = 2, max_voxels: int = 4000) -> float:
+    """Largest side of the box of the object's largest piece: its voxels linked within
+    ``link_vox`` voxels (ours). A small object seen from afar takes a few mask-bleed voxels
+    of the shelf behind it along with it (a glasses case of 42 voxels spanned 0.8 m, its body
+    0.15 m), and the small-object rules must judge its body. Objects above ``max_voxels`` are
+    not small: their whole box is returned."""
+    n = len(obj.voxels)
+    if n == 0 or n > max_voxels:
+        return _extent(obj)
+    from scipy.spatial import cKDTree
+
+    from dovsg.geometry.components import connected_labels
+
+    ijk = obj.voxels.indices()
+    pairs = cKDTree(ijk).query_pairs(link_vox + 0.5, p=np.inf, output_type="ndarray")
+    labels = connected_labels(n, pairs[:, 0], pairs[:, 1])
+    piece = ijk[labels == np.bincount(labels).argmax()]
+    return float(np.max(piece.max(axis=0) - piece.min(axis=0)) * obj.voxels.size)
+
+
 def split_local(
     objects: ObjectMap, views: Sequence[RGBDFrame], cfg: Config
 ) -> tuple[ObjectMap, ObjectMap]:
@@ -371,7 +391,7 @@ def _share_on(new: MapObject, other: MapObject, radius: int) -> float:
     padded by that radius, do not meet: the cheap test first)."""
     lo, hi = new.voxels.bounds()
     olo, ohi = other.voxels.bounds()
-    pad = radius * new.voxels.size
+    pad = (radius + 0.5) * new.voxels.size  # centres lie on one lattice: no float tie
     if np.any(olo > hi + pad) or np.any(ohi < lo - pad):
         return 0.0
     return float(new.voxels.has_neighbour(other.voxels, radius).mean())
@@ -393,9 +413,10 @@ def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
     object sometimes fails association and starts a duplicate; one that lies on (within
     ``change.duplicate_radius_vox`` of) an existing same-label object's voxels is that object.
     Labels of one kind count as the same (:func:`same_label_kind`); any label does when the
-    new object lies mostly (``change.in_place_fold_share``) on a small stored object that is
-    still there: two objects cannot fill one place, it is the same one under another label (a
-    tangerine the scan labelled orange; the two names' text cosine is 0.4).
+    new object lies mostly (``change.in_place_fold_share``, within
+    ``change.in_place_fold_radius_vox`` as well) on a small stored object that is still there:
+    two objects cannot fill one place, it is the same one under another label (a tangerine the
+    scan labelled orange; the two names' text cosine is 0.4).
     """
     new = objects[oid]
     c = cfg.change
@@ -408,7 +429,10 @@ def absorb_duplicate(objects: ObjectMap, oid: str, existing: set[str], cfg: Conf
         if not kind and not small:
             continue
         share = _share_on(new, other, c.duplicate_radius_vox)
-        if not kind and share < c.in_place_fold_share:
+        if not kind and (
+            share < c.in_place_fold_share
+            or _share_on(new, other, c.in_place_fold_radius_vox) < c.in_place_fold_share
+        ):
             continue
         if share >= best_share:
             best, best_share = other, share
