@@ -60,9 +60,9 @@ def pair_lone_kinds(
     plus an appearance. When the lost object has exactly one new object of its kind (same label,
     or text cosine >= ``reid_pair_text_min``) and that one exactly one lost candidate, nothing
     else explains them: one object moved. A visual cosine below ``reid_pair_visual_floor`` still
-    keeps them apart, and so does a new object under ``moved_copy_min_share`` of the lost
-    one's voxels (a mask fragment); parts and furniture (> ``reid_unseen_max_extent_m``, judged
-    on their largest piece: :func:`~dovsg.change.update_rules.core_extent`) never pair this way.
+    keeps them apart; parts and furniture (> ``reid_unseen_max_extent_m``, judged on their
+    largest piece: :func:`~dovsg.change.update_rules.core_extent`) never pair this way. No
+    size test: a glasses case moved 2.3 m and seen from afar kept 28 of its 204 voxels.
     """
     pair_cfg = replace(cfg, reid_text_min=cfg.reid_pair_text_min)
 
@@ -78,7 +78,6 @@ def pair_lone_kinds(
         for o in olds
         for n in news
         if same_label_kind(o, n, pair_cfg)
-        and len(n.voxels) >= cfg.moved_copy_min_share * len(o.voxels)  # not a mask fragment
         and (v := feature_cosine(o.visual_feature, n.visual_feature)) is not None
         and v >= cfg.reid_pair_visual_floor
     ]
