@@ -55,3 +55,23 @@ def test_project_to_pixels_keeps_the_image_points_with_rounded_pixels() -> None:
     assert idx.tolist() == [0, 1, 4]
     assert u.tolist() == [2, 0, 2] and v.tolist() == [2, 0, 2]
     np.testing.assert_allclose(z, [1.0, 1.0, 2.0])
+
+
+def test_sample_views_gives_the_measured_depth_at_each_posed_views_points() -> None:
+    from dovsg.geometry.camera import sample_views
+    from dovsg.types import Intrinsics, RGBDFrame
+
+    intr = Intrinsics(10.0, 10.0, 1.5, 1.5, 4, 4)
+    depth = np.arange(16, dtype=np.float32).reshape(4, 4)
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    ahead = RGBDFrame(rgb, depth, intr, np.eye(4), "ahead", 0)
+    unposed = RGBDFrame(rgb, depth, intr, None, "unposed", 1)
+    back = np.diag([-1.0, 1.0, -1.0, 1.0])  # turned round: every point is behind it
+    behind = RGBDFrame(rgb, depth, intr, back, "behind", 2)
+    pts = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0], [0.1, 0.0, 2.0]])
+    got = list(sample_views(pts, [unposed, behind, ahead]))
+    assert len(got) == 1
+    view, idx, u, v, z, d = got[0]
+    assert view is ahead and idx.tolist() == [0, 2] and u.tolist() == v.tolist() == [2, 2]
+    np.testing.assert_allclose(z, [1.0, 2.0])
+    assert d.dtype == np.float64 and d.tolist() == [10.0, 10.0]  # depth[2, 2]

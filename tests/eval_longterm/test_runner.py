@@ -8,7 +8,7 @@ from pathlib import Path
 from dovsg.config import Config
 from dovsg.eval.longterm.runner import failed_log, read_log, run_longterm, trial_digest
 from dovsg.eval.longterm.trialset import Paths, TrialKey
-from dovsg.sim.trials import DRAW_VERSION
+from dovsg.sim.trial_cache import DRAW_VERSION
 
 
 def _trial(paths: Paths, key: TrialKey, version: int = DRAW_VERSION) -> Path:

@@ -11,7 +11,7 @@ import numpy as np
 
 from dovsg.config import Config
 from dovsg.sim.change_context import visible_from_stops
-from dovsg.sim.trials import DRAW_VERSION, current_trial
+from dovsg.sim.trial_cache import DRAW_VERSION, current_trial
 
 
 def _ctx(pixels_per_stop: dict[int, list[int]], min_views: int | None = None) -> Any:

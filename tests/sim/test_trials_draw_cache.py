@@ -6,26 +6,26 @@ from pathlib import Path
 
 import numpy as np
 
-from dovsg.sim import trial_feasibility, trials
+from dovsg.sim import trial_cache, trial_feasibility
 from dovsg.types import Intrinsics
 
 
 def test_failed_draws_round_trip_and_expire_with_the_key(tmp_path: Path) -> None:
     out = tmp_path / "minor-0"
-    assert trials._failed_draws(out, "v2:3:10") == {}  # nothing cached yet
+    assert trial_cache.failed_draws(out, "v2:3:10") == {}  # nothing cached yet
     failed = {"7": {"no start reaches all four targets": 3, "change not visible": 1}}
-    trials._save_failed_draws(out, "v2:3:10", failed)
-    assert trials._failed_draws(out, "v2:3:10") == failed
+    trial_cache.save_failed_draws(out, "v2:3:10", failed)
+    assert trial_cache.failed_draws(out, "v2:3:10") == failed
     # another map (or another version of the checks): the cache says nothing
-    assert trials._failed_draws(out, "v2:3:11") == {}
-    (out / trials.FAILED_DRAWS).write_text("{not json", encoding="utf-8")
-    assert trials._failed_draws(out, "v2:3:10") == {}
+    assert trial_cache.failed_draws(out, "v2:3:11") == {}
+    (out / trial_cache.FAILED_DRAWS).write_text("{not json", encoding="utf-8")
+    assert trial_cache.failed_draws(out, "v2:3:10") == {}
 
 
 def test_draw_key_names_the_checks_and_the_map() -> None:
-    a = trials._draw_key([np.zeros(3), np.zeros(5)])
-    assert a == f"v{trials.DRAW_VERSION}:2:8"
-    assert trials._draw_key(None) == f"v{trials.DRAW_VERSION}"
+    a = trial_cache.draw_key([np.zeros(3), np.zeros(5)])
+    assert a == f"v{trial_cache.DRAW_VERSION}:2:8"
+    assert trial_cache.draw_key(None) == f"v{trial_cache.DRAW_VERSION}"
 
 
 def test_in_image_keeps_boxes_in_view_and_drops_those_behind_or_aside() -> None:

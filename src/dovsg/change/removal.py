@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.config import Config
-from dovsg.geometry.camera import backproject, project, project_to_pixels
+from dovsg.geometry.camera import backproject, project, project_to_pixels, sample_views
 from dovsg.geometry.transforms import invert
 from dovsg.geometry.voxels import VoxelSet, point_keys
 from dovsg.mapping.lifting import depth_edges
@@ -318,14 +318,8 @@ def other_surface_votes(
     see :func:`other_surface_before`)."""
     at = np.zeros(centres.shape[0], dtype=np.int32)
     differs = np.zeros(centres.shape[0], dtype=np.int32)
-    for kf in views:
-        if kf.pose is None:
-            continue
+    for kf, idx, u, v, z, depth in sample_views(centres, views):
         intr = kf.intrinsics
-        idx, u, v, z = project_to_pixels(centres, intr, kf.pose)
-        if idx.size == 0:
-            continue
-        depth = np.asarray(kf.depth, dtype=np.float32)[v, u].astype(np.float64)
         with np.errstate(invalid="ignore"):
             usable = np.isfinite(depth) & (depth >= th.depth_min_m) & (depth <= th.depth_max_m)
         usable &= ~kf.excluded_mask[v, u]

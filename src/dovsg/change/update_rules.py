@@ -13,6 +13,7 @@ from collections.abc import Set as AbstractSet
 from dataclasses import replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from dovsg.change.detect import (
     MOVED,
@@ -27,6 +28,7 @@ from dovsg.change.removal import (
     seen_empty_before,
 )
 from dovsg.config import ChangeConfig, Config
+from dovsg.geometry.components import connected_labels
 from dovsg.geometry.voxels import sorted_lookup
 from dovsg.mapping.fusion import absorb
 from dovsg.mapping.objects import MapObject, ObjectMap
@@ -71,18 +73,14 @@ def observed_in_place_shares(
     colour must also lie within that RGB distance of the voxel's: a phone or remote 1-2 cm
     thick that left its table has the table's surface measured within the tolerance of its
     old voxels, in the table's colour."""
-    from dovsg.geometry.camera import project_to_pixels
+    from dovsg.geometry.camera import sample_views
 
     if not objects:
         return {}
     centres = np.concatenate([o.voxels.centres() for o in objects])
     objects_colours = np.concatenate([np.asarray(o.voxels.colours) for o in objects])
     hit = np.zeros(len(centres), dtype=bool)
-    for v in views:
-        if v.pose is None:
-            continue
-        idx, u, w, z = project_to_pixels(centres, v.intrinsics, v.pose)
-        d = np.asarray(v.depth, dtype=np.float64)[w, u]
+    for v, idx, u, w, z, d in sample_views(centres, views):
         ok = (d > 0) & (np.abs(d - z) <= tolerance_m) & ~v.excluded_mask[w, u]
         if colour_max is not None:
             seen = np.asarray(v.rgb[w, u], dtype=np.float32) / np.float32(255.0)
@@ -336,10 +334,6 @@ def core_extent(obj: MapObject, link_vox: int = 2, max_voxels: int = 4000) -> fl
     n = len(obj.voxels)
     if n == 0 or n > max_voxels:
         return _extent(obj)
-    from scipy.spatial import cKDTree
-
-    from dovsg.geometry.components import connected_labels
-
     ijk = obj.voxels.indices()
     pairs = cKDTree(ijk).query_pairs(link_vox + 0.5, p=np.inf, output_type="ndarray")
     labels = connected_labels(n, pairs[:, 0], pairs[:, 1])

@@ -40,7 +40,8 @@ carries ``scda_sum_rank``, the same trials matched with weight 1 (the rule befor
 def _trial_dir(run: Path, level: str, k: int, seed: int, cfg: Config) -> Path:
     """Trial ``k`` of ``level``, drawn now when the folder lacks it (it depends only on
     (seed, level, k), so trials can be drawn one by one, in any order or process)."""
-    from dovsg.sim.trials import current_trial, generate_trials
+    from dovsg.sim.trial_cache import current_trial
+    from dovsg.sim.trials import generate_trials
 
     trial = run / "trials" / f"{level}-{k}"
     if not current_trial(trial):

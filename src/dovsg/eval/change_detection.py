@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from dovsg.geometry.camera import backproject, project_to_pixels
+from dovsg.geometry.camera import backproject, sample_views
 from dovsg.geometry.voxels import VoxelSet, point_keys
 from dovsg.mapping.objects import ObjectMap
 from dovsg.types import RGBDFrame
@@ -238,11 +238,7 @@ def unobserved_changes(
         if kind != "appeared" and old is not None and len(old):
             centres = old.centres()
             through = np.zeros(len(centres), dtype=bool)
-            for v in views:
-                if v.pose is None:
-                    continue
-                i, u, w, z = project_to_pixels(centres, v.intrinsics, v.pose)
-                d = np.asarray(v.depth, dtype=np.float64)[w, u]
+            for _, i, _, _, z, d in sample_views(centres, views):
                 through[i[(d > 0) & (d > z + gap_m)]] = True
             if through.mean() >= min_seen_through:
                 continue

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dovsg.geometry.transforms import invert
-from dovsg.types import Intrinsics
+from dovsg.types import Intrinsics, RGBDFrame
 
 
 def pixel_rays(intr: Intrinsics) -> NDArray[np.float64]:
@@ -68,6 +69,31 @@ def project_to_pixels(
     u = np.clip(np.rint(uv[idx, 0]).astype(np.int64), 0, intr.width - 1)
     v = np.clip(np.rint(uv[idx, 1]).astype(np.int64), 0, intr.height - 1)
     return idx, u, v, z[idx]
+
+
+def sample_views(
+    points_world: NDArray[Any], views: Sequence[RGBDFrame]
+) -> Iterator[
+    tuple[
+        RGBDFrame,
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+    ]
+]:
+    """For each posed view that has some of the points in its image: (the view, the points'
+    indices, pixel columns u, rows v and camera depths z as :func:`project_to_pixels` gives
+    them, and the depth the view measured at those pixels, float64). The loop every
+    "compare a map's voxels with what the views measured" test starts with."""
+    for view in views:
+        if view.pose is None:
+            continue
+        idx, u, v, z = project_to_pixels(points_world, view.intrinsics, view.pose)
+        if idx.size == 0:
+            continue
+        yield view, idx, u, v, z, np.asarray(view.depth)[v, u].astype(np.float64)
 
 
 def stride_mask(height: int, width: int, stride: int) -> NDArray[np.bool_]:

@@ -55,6 +55,12 @@ from dovsg.sim.gt_graph import ground_truth_graph, parent_map
 from dovsg.sim.naming import Grounds, instruction_names, object_colours, support_names
 from dovsg.sim.scan import load_world
 from dovsg.sim.spec import SimError
+from dovsg.sim.trial_cache import (
+    DRAW_VERSION,
+    draw_key,
+    failed_draws,
+    save_failed_draws,
+)
 from dovsg.sim.trial_feasibility import BothReach, Reach, reach_of, why_not_doable
 from dovsg.sim.world import Instance, SimWorld
 
@@ -350,62 +356,6 @@ def _describe(
     }
 
 
-# bump when a draw's checks change: cached failures expire and trials drawn before are drawn
-# again (8: colour + support names; 9: a change must show in two views of its stop)
-DRAW_VERSION = 9
-FAILED_DRAWS = "failed-draws.json"
-
-
-def current_trial(folder: Path) -> bool:
-    """Does ``folder`` hold a trial drawn by this version's checks? A trial drawn by older
-    checks is deleted with its change folder (so stale stops cannot linger) to be drawn again."""
-    import json
-    import shutil
-
-    path = Path(folder) / "trial.json"
-    if not path.is_file():
-        return False
-    try:
-        version = json.loads(path.read_text(encoding="utf-8")).get("draw_version")
-    except (OSError, ValueError):
-        version = None
-    if version == DRAW_VERSION:
-        return True
-    shutil.rmtree(folder)
-    return False
-
-
-def _draw_key(nav_voxels: Sequence[Any] | None, nav_floor: Any = None) -> str:
-    """What a cached rejection depends on besides the seed: the checks and the map."""
-    if nav_voxels is None:
-        return f"v{DRAW_VERSION}"
-    key = f"v{DRAW_VERSION}:{len(nav_voxels)}:{sum(len(v) for v in nav_voxels)}"
-    return key if nav_floor is None else f"{key}:{len(nav_floor)}"
-
-
-def _failed_draws(out: Path, key: str) -> dict[str, dict[str, int]]:
-    """draw seed -> the rejections that ended it, cached in the trial's folder by an earlier
-    run of the same draw on the same map (each retry of an executable draw costs seconds)."""
-    import json
-
-    try:
-        data = json.loads((out / FAILED_DRAWS).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    if data.get("key") != key:
-        return {}
-    rejected = data.get("rejected", {})
-    return {
-        str(k): {str(r): int(n) for r, n in v.items()}
-        for k, v in rejected.items()
-        if isinstance(v, dict)
-    }
-
-
-def _save_failed_draws(out: Path, key: str, failed: dict[str, dict[str, int]]) -> None:
-    atomic_write_json(out / FAILED_DRAWS, {"key": key, "rejected": failed})
-
-
 def generate_trials(
     run: str | Path,
     level: str,
@@ -444,8 +394,8 @@ def generate_trials(
     written = []
     for k in range(first, first + count):
         out = run / folder / f"{level}-{k}"
-        draw_key = _draw_key(nav_voxels, nav_floor)
-        failed = _failed_draws(out, draw_key) if executable else {}
+        key = draw_key(nav_voxels, nav_floor)
+        failed = failed_draws(out, key) if executable else {}
         for attempt in range(cfg.sim.trial_attempts):
             draw_seed = seed * 1000 + k * 50 + attempt
             if str(draw_seed) in failed:  # rejected by this very draw before: skip it
@@ -474,7 +424,7 @@ def generate_trials(
                 break
             if executable:
                 failed[str(draw_seed)] = dict(REJECTIONS - before) or {"rejected": 1}
-                _save_failed_draws(out, draw_key, failed)
+                save_failed_draws(out, key, failed)
         else:
             why = ", ".join(f"{k}: {n}" for k, n in REJECTIONS.most_common())
             raise SimError(

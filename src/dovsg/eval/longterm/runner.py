@@ -39,7 +39,7 @@ from dovsg.eval.longterm.trialset import (
     trial_keys,
 )
 from dovsg.fsutil import atomic_write_json
-from dovsg.sim.trials import current_trial
+from dovsg.sim.trial_cache import current_trial
 
 Progress = Callable[[str], None]
 
@@ -179,14 +179,11 @@ def run_longterm(
     reused = 0
     todo: list[tuple[TrialKey, str]] = []
     for key in keys:
+        # a log counts only for the current draw of its trial (no trial file yet: none)
+        trial = paths.trial(key)
+        digest = trial_digest(trial / "trial.json") if current_trial(trial) else None
         for m in methods:
-            # a log counts only for the current draw of its trial (no trial file yet: none)
-            trial = paths.trial(key)
-            got = (
-                read_log(paths.log(key, m), trial_digest(trial / "trial.json"))
-                if current_trial(trial)
-                else None
-            )
+            got = read_log(paths.log(key, m), digest) if digest is not None else None
             if got is not None:
                 logs.append(got)
                 reused += 1

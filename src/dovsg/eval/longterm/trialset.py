@@ -257,7 +257,8 @@ def ensure_trials(
     paths: Paths, room: str, seed: int, level: str, count: int, cfg: Config
 ) -> list[Path]:
     """The room's first ``count`` executable trials of ``level`` (generated when missing)."""
-    from dovsg.sim.trials import current_trial, generate_trials
+    from dovsg.sim.trial_cache import current_trial
+    from dovsg.sim.trials import generate_trials
 
     room_id = f"{room}-s{seed}"
     run = paths.run(room_id)
